@@ -1,0 +1,42 @@
+//! Measurements behind `pccn-bench`: each run returns one JSON object.
+
+mod knn;
+mod layer;
+mod layer_dump;
+
+pub use knn::{KnnBench, run_knn_bench};
+pub use layer::{LayerBench, run_layer_bench};
+
+use std::time::Instant;
+
+use burn::tensor::Tensor;
+
+/// Median of a non-empty list of milliseconds.
+pub(crate) fn median_ms(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    let mid = samples.len() / 2;
+    if samples.len() % 2 == 1 { samples[mid] } else { (samples[mid - 1] + samples[mid]) / 2.0 }
+}
+
+/// Milliseconds since `start`.
+pub(crate) fn elapsed_ms(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
+}
+
+/// Peak resident set size of this process in MB (`VmHWM`), if the OS reports it.
+pub fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Reads a tensor back to the host as f32 (also waits for lazy backends to finish it).
+pub fn to_vec(tensor: Tensor<2>) -> Vec<f32> {
+    tensor.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 data")
+}
+
+/// Rounds to two decimals for the JSON line.
+pub(crate) fn round2(x: f64) -> f64 {
+    (x * 100.0).round() / 100.0
+}

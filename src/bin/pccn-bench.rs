@@ -1,0 +1,91 @@
+//! `pccn-bench`: look inside pccn. One subcommand per measurement, one JSON line per run.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use pccn::DeviceChoice;
+use pccn::bench::{KnnBench, LayerBench, run_knn_bench, run_layer_bench};
+
+#[derive(Parser)]
+#[command(name = "pccn-bench", version, about = "Measure pccn's neighbour search and layers")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Build a k-d tree over a velodyne scan and find every point's K nearest neighbours.
+    Knn {
+        /// A `.bin` scan: float32 x, y, z, intensity per point.
+        #[arg(long)]
+        input: PathBuf,
+        /// Neighbours per point.
+        #[arg(long, default_value_t = 50)]
+        k: usize,
+        /// Timed repetitions after one warm-up.
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Device the neighbour table is uploaded to.
+        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        device: DeviceChoice,
+        /// Write the [n, k] neighbour indices as DIR/neighbors.npy.
+        #[arg(long, value_name = "DIR")]
+        dump: Option<PathBuf>,
+    },
+    /// Forward and backward of one continuous convolution on a random cloud.
+    Layer {
+        /// Points in the cloud (uniform in a 10 m cube).
+        #[arg(long, default_value_t = 16384)]
+        points: usize,
+        /// K nearest neighbours per point.
+        #[arg(long, default_value_t = 32)]
+        neighbors: usize,
+        /// Input and output features.
+        #[arg(long, default_value_t = 32)]
+        channels: usize,
+        /// Hidden width of the kernel MLP.
+        #[arg(long, default_value_t = 32)]
+        kernel_hidden: usize,
+        /// Timed repetitions after one warm-up.
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Seed of the cloud, features and weights.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to run.
+        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        device: DeviceChoice,
+        /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
+        #[arg(long, value_name = "DIR")]
+        dump: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
+    Ok(match cli.command {
+        Command::Knn { input, k, reps, device, dump } => {
+            anyhow::ensure!(k > 0, "--k must be at least 1");
+            run_knn_bench(&KnnBench { input, k, reps, device, dump })?
+        }
+        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, dump } => {
+            anyhow::ensure!(points > 0 && neighbors > 0 && channels > 0 && kernel_hidden > 0,
+                "--points, --neighbors, --channels and --kernel-hidden must be at least 1");
+            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, dump })?
+        }
+    })
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(line) => {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }
+        Err(err) => {
+            eprintln!("pccn-bench: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,44 @@
+//! The library's error type. Every variant that comes from a file names the file.
+
+use std::path::PathBuf;
+
+use crate::geometry::NeighborError;
+
+/// Errors raised by pccn's library code.
+#[derive(Debug, thiserror::Error)]
+pub enum PccnError {
+    /// Neighbour search rejected its input.
+    #[error(transparent)]
+    Neighbors(#[from] NeighborError),
+
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file was read but its contents are not what the format requires.
+    #[error("{path}: {message}")]
+    Format { path: PathBuf, message: String },
+
+    /// A device name that pccn does not know.
+    #[error("unknown device `{0}` (expected one of: {list})", list = crate::device::DeviceChoice::NAMES.join(", "))]
+    UnknownDevice(String),
+}
+
+impl PccnError {
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        PccnError::Io { path: path.into(), source }
+    }
+
+    /// A format error for `path`.
+    pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        PccnError::Format { path: path.into(), message: message.into() }
+    }
+}
+
+/// Result with [`PccnError`].
+pub type Result<T, E = PccnError> = std::result::Result<T, E>;

@@ -1,0 +1,13 @@
+//! Point sets and neighbour search.
+
+mod brute_force;
+mod cloud_batch;
+mod neighbor_error;
+mod neighbor_search;
+mod neighborhood;
+
+pub use brute_force::brute_force_neighbors;
+pub use cloud_batch::CloudBatch;
+pub use neighbor_error::{NeighborError, PointRole};
+pub use neighbor_search::{SupportIndex, search_neighbors};
+pub use neighborhood::{NeighborWindow, Neighborhood};

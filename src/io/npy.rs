@@ -1,0 +1,196 @@
+//! NumPy `.npy` (format 1.0 and 2.0): little-endian float32, float64 and int64 arrays in C order.
+
+use std::path::Path;
+
+use super::atomic::write_atomically;
+use crate::error::{PccnError, Result};
+
+/// The element data of an array read from a `.npy` file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NpyData {
+    /// `<f4`
+    F32(Vec<f32>),
+    /// `<f8`
+    F64(Vec<f64>),
+    /// `<i8`
+    I64(Vec<i64>),
+}
+
+/// An array read from a `.npy` file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NpyArray {
+    /// The shape, outermost axis first.
+    pub shape: Vec<usize>,
+    /// The elements in C order.
+    pub data: NpyData,
+}
+
+impl NpyArray {
+    /// The elements as f32 (float64 is rounded, int64 converted).
+    pub fn to_f32(&self) -> Vec<f32> {
+        match &self.data {
+            NpyData::F32(v) => v.clone(),
+            NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
+            NpyData::I64(v) => v.iter().map(|&x| x as f32).collect(),
+        }
+    }
+}
+
+/// Writes a float32 array of `shape` (C order).
+pub fn write_npy_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
+    check_len(path, shape, data.len())?;
+    let mut bytes = header("<f4", shape);
+    bytes.extend(data.iter().flat_map(|v| v.to_le_bytes()));
+    write_atomically(path, &bytes)
+}
+
+/// Writes an int64 array of `shape` (C order).
+pub fn write_npy_i64(path: &Path, shape: &[usize], data: &[i64]) -> Result<()> {
+    check_len(path, shape, data.len())?;
+    let mut bytes = header("<i8", shape);
+    bytes.extend(data.iter().flat_map(|v| v.to_le_bytes()));
+    write_atomically(path, &bytes)
+}
+
+fn check_len(path: &Path, shape: &[usize], len: usize) -> Result<()> {
+    let expected: usize = shape.iter().product();
+    if expected != len {
+        return Err(PccnError::format(path, format!("shape {shape:?} needs {expected} elements, got {len}")));
+    }
+    Ok(())
+}
+
+/// Magic, version 1.0 and the header dict padded so the data starts on a 64-byte boundary.
+fn header(descr: &str, shape: &[usize]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape_text = match dims.len() {
+        1 => format!("({},)", dims[0]),
+        _ => format!("({})", dims.join(", ")),
+    };
+    let mut dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_text}, }}");
+    let unpadded = 10 + dict.len() + 1;
+    dict.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    dict.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend((dict.len() as u16).to_le_bytes());
+    bytes.extend(dict.as_bytes());
+    bytes
+}
+
+/// Reads a little-endian float32, float64 or int64 array in C order.
+///
+/// # Errors
+/// Names the file for a missing file, a bad magic or header, Fortran order, another dtype
+/// (big-endian, integers other than int64, objects), or a data size that disagrees with the shape.
+pub fn read_npy(path: &Path) -> Result<NpyArray> {
+    let bytes = std::fs::read(path).map_err(|e| PccnError::io(path, e))?;
+    let bad = |message: String| PccnError::format(path, message);
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(bad("not a .npy file (missing the \\x93NUMPY magic)".into()));
+    }
+    let (header_len, header_start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => {
+            (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
+        }
+        v => return Err(bad(format!("unsupported .npy format version {v}"))),
+    };
+    let data_start = header_start + header_len;
+    if bytes.len() < data_start {
+        return Err(bad("header runs past the end of the file".into()));
+    }
+    let dict = std::str::from_utf8(&bytes[header_start..data_start])
+        .map_err(|_| bad("header is not text".into()))?;
+    let descr = dict_value(dict, "descr").ok_or_else(|| bad(format!("header has no 'descr': {dict}")))?;
+    let descr = descr.trim_matches(|c| c == '\'' || c == '"');
+    let fortran = dict_value(dict, "fortran_order").ok_or_else(|| bad("header has no 'fortran_order'".into()))?;
+    if fortran.trim() != "False" {
+        return Err(bad("Fortran-ordered arrays are not supported; save with np.ascontiguousarray".into()));
+    }
+    let shape = parse_shape(dict).ok_or_else(|| bad(format!("cannot read the shape in header {dict}")))?;
+    let count: usize = shape.iter().product();
+    let payload = &bytes[data_start..];
+    let element = match descr {
+        "<f4" | "f4" => 4,
+        "<f8" | "f8" | "<i8" | "i8" => 8,
+        other => {
+            return Err(bad(format!(
+                "dtype '{other}' is not supported (expected little-endian float32 '<f4', float64 '<f8' or int64 '<i8')"
+            )));
+        }
+    };
+    if payload.len() != count * element {
+        return Err(bad(format!(
+            "shape {shape:?} needs {} bytes of data but the file holds {}",
+            count * element,
+            payload.len()
+        )));
+    }
+    let data = match descr.trim_start_matches('<') {
+        "f4" => NpyData::F32(payload.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()),
+        "f8" => NpyData::F64(payload.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()),
+        _ => NpyData::I64(payload.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect()),
+    };
+    Ok(NpyArray { shape, data })
+}
+
+/// The raw text of `key`'s value in the header dict, up to the next top-level comma.
+fn dict_value<'a>(dict: &'a str, key: &str) -> Option<&'a str> {
+    let start = dict.find(&format!("'{key}'"))? + key.len() + 2;
+    let rest = dict[start..].trim_start().strip_prefix(':')?.trim_start();
+    let end = rest.find([',', '}']).unwrap_or(rest.len());
+    Some(rest[..end].trim())
+}
+
+fn parse_shape(dict: &str) -> Option<Vec<usize>> {
+    let start = dict.find("'shape'")?;
+    let open = start + dict[start..].find('(')?;
+    let close = open + dict[open..].find(')')?;
+    dict[open + 1..close]
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().ok())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("pccn-npy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    #[test]
+    fn f32_and_i64_round_trip() {
+        let path = temp("a.npy");
+        write_npy_f32(&path, &[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.5]).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!((bytes.len() - 24) % 64, 0, "data is 64-byte aligned");
+        let a = read_npy(&path).unwrap();
+        assert_eq!(a.shape, vec![2, 3]);
+        assert_eq!(a.data, NpyData::F32(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.5]));
+
+        write_npy_i64(&path, &[3], &[7, -1, 9]).unwrap();
+        assert_eq!(read_npy(&path).unwrap(), NpyArray { shape: vec![3], data: NpyData::I64(vec![7, -1, 9]) });
+    }
+
+    #[test]
+    fn wrong_dtype_and_short_data_name_the_file() {
+        let path = temp("b.npy");
+        let mut bytes = header(">f4", &[2]);
+        bytes.extend([0u8; 8]);
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_npy(&path).unwrap_err().to_string();
+        assert!(err.contains("b.npy") && err.contains("'>f4'"), "{err}");
+
+        let mut bytes = header("<f4", &[4]);
+        bytes.extend([0u8; 8]);
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_npy(&path).unwrap_err().to_string();
+        assert!(err.contains("needs 16 bytes") && err.contains("holds 8"), "{err}");
+    }
+}

@@ -1,0 +1,16 @@
+//! pccn: deep parametric continuous convolutional networks (Wang, Suo, Ma, Pokrovsky and
+//! Urtasun, CVPR 2018) on burn.
+//!
+//! Data flows one way: point sets ([`geometry`]) give neighbour lists, which the layers of
+//! [`nn`] convolve over on any burn device ([`device`]).
+
+pub mod device;
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod nn;
+pub mod rng;
+pub mod bench;
+
+pub use device::DeviceChoice;
+pub use error::{PccnError, Result};

@@ -1,0 +1,16 @@
+//! Neural-network building blocks: the parametric continuous convolution and what deep
+//! networks of it are made of.
+
+mod continuous_conv;
+mod global_pool;
+mod kernel_mlp;
+mod long_axis;
+mod neighbor_tensors;
+mod residual_block;
+
+pub use continuous_conv::{ContinuousConv, ContinuousConvConfig, KernelForm};
+pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
+pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows};
+pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
+pub use neighbor_tensors::NeighborTensors;
+pub use residual_block::{ResidualBlock, ResidualBlockConfig};

@@ -1,0 +1,61 @@
+//! Neighbour lists moved onto a device, in the form the layer consumes.
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+use crate::geometry::Neighborhood;
+
+/// A [`Neighborhood`] as tensors on one device.
+///
+/// Built once per point set and shared by every layer that convolves over it.
+#[derive(Clone, Debug)]
+pub struct NeighborTensors {
+    /// Global support indices, `[m, k]`.
+    pub indices: Tensor<2, Int>,
+    /// 1.0 for a real neighbour, 0.0 for a padding slot, `[m, k]`; `None` when every slot is
+    /// real (plain KNN over clouds of at least k points), which saves a multiply per layer.
+    pub mask: Option<Tensor<2>>,
+    /// `1 / |S(y_i)|` per output point (1 where a point has no neighbour), `[m, 1]`.
+    pub inverse_count: Tensor<2>,
+}
+
+impl NeighborTensors {
+    /// Uploads `neighborhood` to `device`.
+    pub fn new(neighborhood: &Neighborhood, device: &Device) -> Self {
+        let [m, k] = [neighborhood.queries, neighborhood.k];
+        let indices: Vec<i64> = neighborhood.indices.iter().map(|&i| i as i64).collect();
+        let indices = Tensor::<2, Int>::from_data(TensorData::new(indices, [m, k]), device);
+        let counts: Vec<f32> = (0..m).map(|i| neighborhood.valid_count(i).max(1) as f32).collect();
+        let inverse_count: Vec<f32> = counts.iter().map(|c| 1.0 / c).collect();
+        let inverse_count = Tensor::<2>::from_data(TensorData::new(inverse_count, [m, 1]), device);
+        let mask = (!neighborhood.valid.iter().all(|v| *v)).then(|| {
+            let mask: Vec<f32> = neighborhood.valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            Tensor::<2>::from_data(TensorData::new(mask, [m, k]), device)
+        });
+        NeighborTensors { indices, mask, inverse_count }
+    }
+
+    /// `[m, k]`.
+    pub fn dims(&self) -> [usize; 2] {
+        self.indices.dims()
+    }
+
+    /// The same neighbours on another device.
+    pub fn to_device(&self, device: &Device) -> Self {
+        NeighborTensors {
+            indices: self.indices.clone().to_device(device),
+            mask: self.mask.clone().map(|m| m.to_device(device)),
+            inverse_count: self.inverse_count.clone().to_device(device),
+        }
+    }
+
+    /// Gathers the rows of `values` `[n, c]` at every neighbour slot: `[m * k, c]`.
+    ///
+    /// Uses `gather` rather than `select`: `select`'s backward (`select_assign` with add) sums
+    /// wrongly on wgpu once there are 2^16 or more indices, while `gather`'s backward is right.
+    pub fn gather_rows(&self, values: Tensor<2>) -> Tensor<2> {
+        let [m, k] = self.dims();
+        let [_, c] = values.dims();
+        let index = self.indices.clone().reshape([m * k, 1]).expand([m * k, c]);
+        values.gather(0, index)
+    }
+}

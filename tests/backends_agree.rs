@@ -1,0 +1,116 @@
+//! Forward values and gradients agree across flex, ndarray and wgpu, including a case with more
+//! than 2^16 neighbour entries (where a wgpu scatter path is known to have summed wrongly).
+//!
+//! Tolerance: `max |a - b| <= 2e-4 * max(1, max |a|)` against flex; f32 sums in different
+//! orders differ at about 1e-6 relative per term, far below this.
+
+mod common;
+
+use burn::module::Module;
+use burn::tensor::Tensor;
+use common::{assert_close, host, tensor2, test_devices};
+use pccn::DeviceChoice;
+use pccn::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+use pccn::nn::{ContinuousConv, ContinuousConvConfig, KernelForm, NeighborTensors};
+use pccn::rng::SplitMix64;
+
+/// Output, feature gradient and every parameter gradient, flattened, in a fixed order.
+fn evaluate(
+    layer: &ContinuousConv,
+    device: DeviceChoice,
+    features: &[f32],
+    coords: &[f32],
+    found: &pccn::geometry::Neighborhood,
+    f: usize,
+) -> Vec<(String, Vec<f32>)> {
+    let dev = device.autodiff_device();
+    let layer = layer.clone().fork(&dev);
+    let n = coords.len() / 3;
+    let positions = tensor2(coords.to_vec(), n, 3, &dev);
+    let neighbors = NeighborTensors::new(found, &dev);
+    let input = tensor2(features.to_vec(), n, f, &dev).require_grad();
+    let out = layer.forward(input.clone(), positions.clone(), positions, &neighbors);
+    let grads = (out.clone() * out.clone()).sum().div_scalar(2.0).backward();
+
+    let mut results = vec![("output".to_string(), host(out)), ("grad features".into(), host(input.grad(&grads).unwrap()))];
+    for (i, linear) in layer.kernel.layers.iter().enumerate() {
+        results.push((format!("grad kernel.{i}.weight"), host(linear.weight.val().grad(&grads).unwrap())));
+        let bias: Tensor<1> = linear.bias.as_ref().unwrap().val();
+        results.push((format!("grad kernel.{i}.bias"), host(bias.grad(&grads).unwrap())));
+    }
+    if let Some(linear) = &layer.weight {
+        results.push(("grad weight".into(), host(linear.weight.val().grad(&grads).unwrap())));
+    }
+    if let Some(bias) = &layer.bias {
+        results.push(("grad bias".into(), host(bias.val().grad(&grads).unwrap())));
+    }
+    results
+}
+
+fn check_agreement(points: usize, window: NeighborWindow, form: KernelForm, f: usize, o: usize) {
+    let mut rng = SplitMix64::new(31);
+    let coords = rng.uniform_vec(points * 3, 0.0, 4.0);
+    let features = rng.normal_vec(points * f);
+    let half = points / 2;
+    let cloud = CloudBatch { coords: coords.clone(), dim: 3, offsets: vec![0, half, points] };
+    let found = search_neighbors(&cloud, &cloud, window).unwrap();
+
+    let reference_device = DeviceChoice::Flex.autodiff_device();
+    reference_device.seed(3);
+    let layer = ContinuousConvConfig::new(f, o).with_kernel_hidden(vec![16]).with_form(form).init(&reference_device);
+
+    let reference = evaluate(&layer, DeviceChoice::Flex, &features, &coords, &found, f);
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+        let other = evaluate(&layer, device, &features, &coords, &found, f);
+        for ((name, a), (_, b)) in reference.iter().zip(&other) {
+            assert_close(&format!("{name}: flex vs {device} ({points} points, {window:?}, {form:?})"), a, b, 2e-4);
+        }
+    }
+}
+
+#[test]
+fn backends_agree_on_a_masked_radius_window() {
+    check_agreement(600, NeighborWindow::Radius { radius: 0.6, max_neighbors: 12 }, KernelForm::Separable, 8, 8);
+}
+
+#[test]
+fn backends_agree_on_the_full_kernel() {
+    check_agreement(300, NeighborWindow::Knn { k: 6 }, KernelForm::Full, 3, 4);
+}
+
+#[test]
+fn backends_agree_beyond_65536_neighbour_entries() {
+    // 4,500 points x 16 neighbours = 72,000 entries > 2^16.
+    let (points, k) = (4_500, 16);
+    assert!(points * k > 1 << 16);
+    check_agreement(points, NeighborWindow::Knn { k }, KernelForm::Separable, 16, 16);
+}
+
+/// The long-axis helpers behind the layer and the pooling: values and gradients over 100,000
+/// rows (where wgpu's own `sum_dim` / `max_dim` along the rows reduce only part of them).
+#[test]
+fn long_axis_bias_and_max_pool_agree_beyond_65536_rows() {
+    use pccn::nn::{add_row_bias, global_max_pool};
+    let (rows, c) = (100_000, 8);
+    let mut rng = SplitMix64::new(41);
+    let x = rng.normal_vec(rows * c);
+    let upstream = rng.normal_vec(rows * c);
+    let offsets = [0, 70_000, rows];
+    let run = |device: DeviceChoice| {
+        let dev = device.autodiff_device();
+        let xt = tensor2(x.clone(), rows, c, &dev).require_grad();
+        let bias = Tensor::<1>::zeros([c], &dev).require_grad();
+        let shifted = add_row_bias(xt.clone(), bias.clone());
+        let pooled = global_max_pool(shifted.clone(), &offsets);
+        let loss = (shifted * tensor2(upstream.clone(), rows, c, &dev)).sum() + pooled.clone().sum();
+        let grads = loss.backward();
+        vec![host(pooled), host(bias.grad(&grads).unwrap()), host(xt.grad(&grads).unwrap())]
+    };
+    let reference = run(DeviceChoice::Flex);
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+        let other = run(device);
+        for (name, (a, b)) in ["max pool", "bias gradient", "input gradient"].iter().zip(reference.iter().zip(&other)) {
+            assert_close(&format!("{name}: flex vs {device} over {rows} rows"), a, b, 2e-4);
+        }
+    }
+}

@@ -1,0 +1,58 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use pccn::DeviceChoice;
+
+/// `../shared/data/<sub>` seen from the crate root, or `None` (with a notice) when absent.
+pub fn shared_data(sub: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(sub);
+    if dir.exists() {
+        Some(dir)
+    } else {
+        eprintln!("NOTICE: {} is absent; skipping the part of this test that reads it", dir.display());
+        None
+    }
+}
+
+/// The devices every cross-backend test runs on. wgpu is left out only when
+/// `PCCN_TEST_SKIP_WGPU=1` (with a notice): CI installs Mesa's CPU Vulkan driver so it runs.
+pub fn test_devices() -> Vec<DeviceChoice> {
+    if std::env::var("PCCN_TEST_SKIP_WGPU").as_deref() == Ok("1") {
+        eprintln!("NOTICE: PCCN_TEST_SKIP_WGPU=1, not testing the wgpu backend");
+        vec![DeviceChoice::Flex, DeviceChoice::Ndarray]
+    } else {
+        DeviceChoice::ALL.to_vec()
+    }
+}
+
+/// A `[rows, cols]` tensor from host data.
+pub fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+/// Host copy of any float tensor.
+pub fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+}
+
+/// Asserts `max |a - b| <= tol * max(1, max |a|)`, naming `what` and the worst element.
+pub fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    let scale = a.iter().fold(1.0f32, |s, x| s.max(x.abs()));
+    let (worst, diff) = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .enumerate()
+        .fold((0, 0.0f32), |(wi, wd), (i, d)| if d > wd || d.is_nan() { (i, d) } else { (wi, wd) });
+    assert!(
+        diff <= tol * scale,
+        "{what}: max |a - b| = {diff} at element {worst} ({} vs {}), allowed {} (tol {tol} x scale {scale})",
+        a[worst],
+        b[worst],
+        tol * scale
+    );
+}
