@@ -23,6 +23,14 @@ pub enum PccnError {
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
 
+    /// Something pccn does not do (yet), said plainly.
+    #[error("{0}")]
+    Unsupported(String),
+
+    /// An experiment file or the data it points at is wrong.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+
     /// A device name that pccn does not know.
     #[error("unknown device `{0}` (expected one of: {list})", list = crate::device::DeviceChoice::NAMES.join(", "))]
     UnknownDevice(String),

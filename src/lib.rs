@@ -6,10 +6,16 @@
 
 pub mod device;
 pub mod error;
+pub mod eval;
 pub mod geometry;
+pub mod config;
+pub mod data;
 pub mod io;
+pub mod metrics;
+pub mod models;
 pub mod nn;
 pub mod rng;
+pub mod train;
 pub mod bench;
 
 pub use device::DeviceChoice;

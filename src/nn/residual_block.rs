@@ -1,4 +1,4 @@
-//! A residual block of continuous convolution: `skip(x) + act(norm(conv(x)))`.
+//! A residual block of continuous convolution: `skip(x) + act(norm(conv(x)))`, the skip optional.
 
 use burn::config::Config;
 use burn::module::Module;
@@ -19,6 +19,9 @@ pub struct ResidualBlockConfig {
     /// Apply ReLU after normalisation (the lidar-flow network turns it off).
     #[config(default = true)]
     pub relu: bool,
+    /// Add the skip path (off: a plain conv, norm, ReLU layer).
+    #[config(default = true)]
+    pub skip: bool,
 }
 
 /// `h = skip(x) + relu(bn(conv(x)))` on one point set. The skip is the identity when the
@@ -33,6 +36,8 @@ pub struct ResidualBlock {
     pub projection: Option<Linear>,
     /// Whether ReLU follows the normalisation.
     pub relu: bool,
+    /// Whether the skip path is added.
+    pub skip: bool,
 }
 
 impl ResidualBlockConfig {
@@ -42,8 +47,9 @@ impl ResidualBlockConfig {
         ResidualBlock {
             conv: self.conv.init(device),
             norm: self.batch_norm.then(|| BatchNormConfig::new(o).init(device)),
-            projection: (f != o).then(|| LinearConfig::new(f, o).with_bias(false).init(device)),
+            projection: (self.skip && f != o).then(|| LinearConfig::new(f, o).with_bias(false).init(device)),
             relu: self.relu,
+            skip: self.skip,
         }
     }
 }
@@ -61,6 +67,9 @@ impl ResidualBlock {
         }
         if self.relu {
             h = activation::relu(h);
+        }
+        if !self.skip {
+            return h;
         }
         let skip = match &self.projection {
             Some(projection) => projection.forward(features),

@@ -56,3 +56,39 @@ pub fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
         tol * scale
     );
 }
+
+/// A fresh, empty temporary folder for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pccn-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A tiny experiment (a few small generated rooms, a 2-layer network) that trains in about a
+/// second per epoch, written to `dir/tiny.ron`.
+pub fn tiny_experiment(dir: &std::path::Path, epochs: usize, learning_rate: f64) -> PathBuf {
+    let text = format!(
+        r#"// a tiny experiment for tests
+Experiment(
+    name: "tiny",
+    dataset: SyntheticRooms(train_rooms: 4, val_rooms: 2, test_rooms: 2, points_per_room: 384, seed: 3),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (
+        epochs: {epochs},
+        batch_size: 2,
+        learning_rate: {learning_rate:e},
+        seed: 5,
+        keep_last: 10,
+    ),
+    neighbors: Knn(k: 8),
+    device: flex,
+    output: "{}",
+)
+"#,
+        dir.join("run").display()
+    );
+    let path = dir.join("tiny.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}

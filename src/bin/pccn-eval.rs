@@ -1,0 +1,66 @@
+//! `pccn-eval --checkpoint PATH`: score a trained model on a split of its dataset.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use pccn::DeviceChoice;
+use pccn::config::Overrides;
+use pccn::data::Split;
+use pccn::eval::{evaluate_checkpoint, save_predictions};
+use pccn::io::write_atomically;
+
+#[derive(Parser)]
+#[command(name = "pccn-eval", version, about = "Evaluate a PCCN checkpoint: mIoU, mAcc, per-class IoU, pointAcc")]
+struct Cli {
+    /// A run folder (its best checkpoint), a checkpoint folder, or a file inside one.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The experiment file; default: the experiment saved with the checkpoint.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Run on this device instead of the experiment's.
+    #[arg(long, value_enum)]
+    device: Option<DeviceChoice>,
+    /// Which part of the dataset.
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    split: Split,
+    /// Override the dataset folder.
+    #[arg(long)]
+    data_root: Option<PathBuf>,
+    /// Also write the numbers as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write per-point predictions and labels (.npy) and coloured PLY files per cloud.
+    #[arg(long, value_name = "DIR")]
+    save_predictions: Option<PathBuf>,
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let overrides = Overrides { device: cli.device, data_root: cli.data_root, ..Overrides::default() };
+    let (evaluation, clouds, predictions) = evaluate_checkpoint(&cli.checkpoint, cli.config.as_deref(), &overrides, cli.split)?;
+    println!(
+        "{} on {:?} ({} clouds), device {}",
+        evaluation.checkpoint, evaluation.split, evaluation.clouds, evaluation.device
+    );
+    print!("{}", evaluation.metrics.table());
+    if let Some(path) = &cli.json {
+        let text = serde_json::to_string_pretty(&evaluation)?;
+        write_atomically(path, text.as_bytes())?;
+    }
+    if let Some(dir) = &cli.save_predictions {
+        save_predictions(dir, &clouds, &predictions)?;
+        println!("predictions written to {}", dir.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("pccn-eval: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

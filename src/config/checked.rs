@@ -1,0 +1,295 @@
+//! The checked experiment: only a file that passed every check becomes an [`Experiment`].
+
+use std::path::{Path, PathBuf};
+
+use super::config_error::{ConfigError, Location, locate};
+use super::spec::{ClassWeights, DatasetSpec, ExperimentFile, LrSchedule, ModelSpec};
+use crate::device::DeviceChoice;
+use crate::geometry::NeighborWindow;
+
+/// Command-line overrides of the fields people change most. Applied before validation and
+/// written into the copy of the experiment saved with the run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// `--device`
+    pub device: Option<DeviceChoice>,
+    /// `--epochs`
+    pub epochs: Option<usize>,
+    /// `--output`: the run folder.
+    pub output: Option<PathBuf>,
+    /// `--data-root`: the dataset folder.
+    pub data_root: Option<PathBuf>,
+}
+
+/// An experiment that passed validation; the only kind the trainer accepts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    spec: ExperimentFile,
+    path: PathBuf,
+}
+
+impl Experiment {
+    /// Reads, parses, overrides and validates `path`.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        Self::from_source(path, &text, overrides)
+    }
+
+    /// Parses and validates experiment text; `path` is only used in messages and to resolve
+    /// relative folders (relative to the working directory, like every command-line path).
+    pub fn from_source(path: &Path, text: &str, overrides: &Overrides) -> Result<Self, ConfigError> {
+        // Optional fields are written bare (`output: "runs/a"`), not as `Some("runs/a")`.
+        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let mut spec: ExperimentFile = options.from_str(text).map_err(|e| ConfigError::Parse {
+            at: Location { path: path.to_path_buf(), line_col: Some((e.span.start.line, e.span.start.col)) },
+            message: e.code.to_string(),
+        })?;
+        let checker = Checker { path, text };
+        apply_overrides(&mut spec, overrides, &checker)?;
+        checker.validate(&spec)?;
+        Ok(Experiment { spec, path: path.to_path_buf() })
+    }
+
+    /// The validated values.
+    pub fn spec(&self) -> &ExperimentFile {
+        &self.spec
+    }
+
+    /// The file it was read from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The run folder: `output`, or `checkpoints/<name>`.
+    pub fn run_dir(&self) -> PathBuf {
+        self.spec.output.clone().unwrap_or_else(|| PathBuf::from("checkpoints").join(&self.spec.name))
+    }
+
+    /// Number of classes the dataset labels with.
+    pub fn classes(&self) -> usize {
+        dataset_classes(&self.spec.dataset)
+    }
+
+    /// The experiment as run, overrides included, as RON.
+    pub fn to_ron(&self) -> String {
+        let text = ron::ser::to_string_pretty(&self.spec, ron::ser::PrettyConfig::new()).expect("experiment serialises");
+        format!("// The experiment as run (overrides included), written by pccn.\nExperiment{text}\n")
+    }
+}
+
+/// Classes of a dataset (S3DIS's 13 for the indoor sets).
+pub(crate) fn dataset_classes(dataset: &DatasetSpec) -> usize {
+    match dataset {
+        DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } => 13,
+        DatasetSpec::SemanticKitti { .. } => 20,
+        DatasetSpec::ModelNet40 { .. } => 40,
+        DatasetSpec::SceneFlow { .. } => 0,
+    }
+}
+
+fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &Checker) -> Result<(), ConfigError> {
+    if let Some(device) = o.device {
+        spec.device = device;
+    }
+    if let Some(epochs) = o.epochs {
+        spec.training.epochs = epochs;
+    }
+    if let Some(output) = &o.output {
+        spec.output = Some(output.clone());
+    }
+    if let Some(data_root) = &o.data_root {
+        match &mut spec.dataset {
+            DatasetSpec::SyntheticRooms { .. } => {
+                return Err(checker.invalid(
+                    &["dataset"],
+                    "dataset",
+                    "--data-root was given but SyntheticRooms generates its rooms and reads no files",
+                ));
+            }
+            DatasetSpec::S3dis { root, .. }
+            | DatasetSpec::SemanticKitti { root }
+            | DatasetSpec::ModelNet40 { root }
+            | DatasetSpec::SceneFlow { root } => *root = data_root.clone(),
+        }
+    }
+    Ok(())
+}
+
+struct Checker<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn at(&self, keys: &[&str]) -> Location {
+        Location { path: self.path.to_path_buf(), line_col: locate(self.text, keys) }
+    }
+
+    fn invalid(&self, keys: &[&str], field: &str, message: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid { at: self.at(keys), field: field.to_string(), message: message.into() }
+    }
+
+    fn require(&self, ok: bool, keys: &[&str], message: impl FnOnce() -> String) -> Result<(), ConfigError> {
+        if ok { Ok(()) } else { Err(self.invalid(keys, &keys.join("."), message())) }
+    }
+
+    fn validate(&self, spec: &ExperimentFile) -> Result<(), ConfigError> {
+        self.require(
+            !spec.name.is_empty() && !spec.name.contains(['/', '\\']),
+            &["name"],
+            || format!("must be a non-empty name without slashes, got {:?}", spec.name),
+        )?;
+        self.validate_training(spec)?;
+        self.validate_neighbors(&spec.neighbors)?;
+        self.validate_model(&spec.model)?;
+        self.validate_dataset(&spec.dataset)
+    }
+
+    fn validate_training(&self, spec: &ExperimentFile) -> Result<(), ConfigError> {
+        let t = &spec.training;
+        let key = |k: &'static str| ["training", k];
+        self.require(t.epochs >= 1, &key("epochs"), || format!("must be at least 1, got {}", t.epochs))?;
+        self.require(t.batch_size >= 1, &key("batch_size"), || format!("must be at least 1, got {}", t.batch_size))?;
+        self.require(t.learning_rate.is_finite() && t.learning_rate > 0.0, &key("learning_rate"), || {
+            format!("must be a positive number, got {}", t.learning_rate)
+        })?;
+        self.require(t.weight_decay.is_finite() && t.weight_decay >= 0.0, &key("weight_decay"), || {
+            format!("must be zero or positive, got {}", t.weight_decay)
+        })?;
+        self.require(t.checkpoint_every >= 1, &key("checkpoint_every"), || {
+            format!("must be at least 1, got {}", t.checkpoint_every)
+        })?;
+        let a = &t.adam;
+        for (name, beta) in [("beta1", a.beta1), ("beta2", a.beta2)] {
+            self.require((0.0..1.0).contains(&beta), &["training", "adam", name], || {
+                format!("must be in [0, 1), got {beta}")
+            })?;
+        }
+        self.require(a.epsilon > 0.0 && a.epsilon.is_finite(), &["training", "adam", "epsilon"], || {
+            format!("must be positive, got {}", a.epsilon)
+        })?;
+        match t.schedule {
+            LrSchedule::Constant => {}
+            LrSchedule::Step { every, gamma } => {
+                self.require(every >= 1, &["training", "schedule", "every"], || format!("must be at least 1, got {every}"))?;
+                self.require(gamma > 0.0 && gamma.is_finite(), &["training", "schedule", "gamma"], || {
+                    format!("must be positive, got {gamma}")
+                })?;
+            }
+            LrSchedule::Cosine { min_learning_rate } => {
+                self.require(
+                    (0.0..=t.learning_rate).contains(&min_learning_rate),
+                    &["training", "schedule", "min_learning_rate"],
+                    || format!("must be between 0 and learning_rate ({}), got {min_learning_rate}", t.learning_rate),
+                )?;
+            }
+        }
+        if let ClassWeights::Given(weights) = &t.class_weights {
+            let classes = dataset_classes(&spec.dataset);
+            self.require(weights.len() == classes, &key("class_weights"), || {
+                format!("gives {} weights but the dataset has {classes} classes", weights.len())
+            })?;
+            self.require(weights.iter().all(|w| w.is_finite() && *w >= 0.0), &key("class_weights"), || {
+                format!("weights must be zero or positive, got {weights:?}")
+            })?;
+        }
+        Ok(())
+    }
+
+    fn validate_neighbors(&self, window: &NeighborWindow) -> Result<(), ConfigError> {
+        match *window {
+            NeighborWindow::Knn { k } => {
+                self.require(k >= 1, &["neighbors", "k"], || format!("k must be at least 1, got {k}"))
+            }
+            NeighborWindow::Radius { radius, max_neighbors } => {
+                self.require(radius.is_finite() && radius > 0.0, &["neighbors", "radius"], || {
+                    format!("must be a positive distance, got {radius}")
+                })?;
+                self.require(max_neighbors >= 1, &["neighbors", "max_neighbors"], || {
+                    format!("must be at least 1, got {max_neighbors}")
+                })
+            }
+        }
+    }
+
+    fn validate_model(&self, model: &ModelSpec) -> Result<(), ConfigError> {
+        match model {
+            ModelSpec::IndoorPccn { layers, hidden, last, kernel_hidden, .. } => {
+                self.require(*layers >= 1, &["model", "layers"], || format!("must be at least 1, got {layers}"))?;
+                self.require(*hidden >= 1, &["model", "hidden"], || format!("must be at least 1, got {hidden}"))?;
+                self.require(*last >= 1, &["model", "last"], || format!("must be at least 1, got {last}"))?;
+                self.require(
+                    !kernel_hidden.is_empty() && kernel_hidden.iter().all(|w| *w >= 1),
+                    &["model", "kernel_hidden"],
+                    || format!("must list at least one positive width, got {kernel_hidden:?}"),
+                )
+            }
+        }
+    }
+
+    fn validate_dataset(&self, dataset: &DatasetSpec) -> Result<(), ConfigError> {
+        match dataset {
+            DatasetSpec::SyntheticRooms { train_rooms, val_rooms, test_rooms, points_per_room, .. } => {
+                for (name, count) in [("train_rooms", train_rooms), ("val_rooms", val_rooms), ("test_rooms", test_rooms)] {
+                    self.require(*count >= 1, &["dataset", name], || format!("must be at least 1, got {count}"))?;
+                }
+                self.require(*points_per_room >= 64, &["dataset", "points_per_room"], || {
+                    format!("must be at least 64, got {points_per_room}")
+                })
+            }
+            DatasetSpec::S3dis { root, test_area } => {
+                self.require((1..=6).contains(test_area), &["dataset", "test_area"], || {
+                    format!("S3DIS has areas 1 to 6, got {test_area}")
+                })?;
+                self.data_folder(
+                    root,
+                    |r| (1..=6).any(|a| r.join(format!("Area_{a}")).is_dir()),
+                    "Stanford3dDataset_v1.2_Aligned_Version with Area_1 .. Area_6, each Area_N/<room>/Annotations/<class>_<i>.txt",
+                    "the S3DIS site (Stanford 2D-3D-Semantics), file Stanford3dDataset_v1.2_Aligned_Version.zip",
+                )
+            }
+            DatasetSpec::SemanticKitti { root } => self.data_folder(
+                root,
+                |r| r.join("sequences").is_dir(),
+                "sequences/NN/velodyne/*.bin and sequences/NN/labels/*.label",
+                "the SemanticKITTI site (labels) and the KITTI odometry benchmark (velodyne scans)",
+            ),
+            DatasetSpec::ModelNet40 { root } => self.data_folder(
+                root,
+                |r| std::fs::read_dir(r).map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().join("train").is_dir()))).unwrap_or(false),
+                "one folder per class, each with train/ and test/ holding <class>_NNNN.off",
+                "the Princeton ModelNet site, ModelNet40.zip",
+            ),
+            DatasetSpec::SceneFlow { root } => self.data_folder(
+                root,
+                |r| std::fs::read_dir(r).map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().join("pc1.npy").is_file()))).unwrap_or(false),
+                "one folder per pair holding pc1.npy and pc2.npy (float32 [N, 3])",
+                "HPLFlowNet's preprocessing scripts run on FlyingThings3D or KITTI scene flow",
+            ),
+        }
+    }
+
+    fn data_folder(
+        &self,
+        root: &Path,
+        looks_right: impl Fn(&Path) -> bool,
+        expected: &str,
+        source_hint: &str,
+    ) -> Result<(), ConfigError> {
+        let message = if !root.is_dir() {
+            format!("the data folder {} does not exist", root.display())
+        } else if !looks_right(root) {
+            format!("the data folder {} does not hold the expected layout", root.display())
+        } else {
+            return Ok(());
+        };
+        Err(ConfigError::MissingData {
+            at: self.at(&["dataset", "root"]),
+            field: "dataset.root".into(),
+            message,
+            expected: expected.into(),
+            source_hint: source_hint.into(),
+        })
+    }
+}

@@ -1,0 +1,100 @@
+//! Errors in experiment files: each names the file, the line and column where known, and the
+//! field.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Where in an experiment file a problem is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Location {
+    /// The experiment file.
+    pub path: PathBuf,
+    /// 1-based line and column, when the problem can be pinned to one.
+    pub line_col: Option<(usize, usize)>,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line_col {
+            Some((line, col)) => write!(f, "{}:{line}:{col}", self.path.display()),
+            None => write!(f, "{}", self.path.display()),
+        }
+    }
+}
+
+/// A problem with an experiment file or with what it points at.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: {source}", path = path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not valid RON, or not the shape of an experiment (a typo in a field name, a wrong type).
+    #[error("{at}: {message}")]
+    Parse { at: Location, message: String },
+    /// A value that parses but cannot be used (k = 0, a negative learning rate, ...).
+    #[error("{at}: {field}: {message}")]
+    Invalid { at: Location, field: String, message: String },
+    /// A dataset folder that is missing or does not hold what it should.
+    #[error("{at}: {field}: {message}\n  expected: {expected}\n  get it from: {source_hint}")]
+    MissingData { at: Location, field: String, message: String, expected: String, source_hint: String },
+}
+
+impl ConfigError {
+    /// The field path (`training.learning_rate`) this error is about, if any.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            ConfigError::Invalid { field, .. } | ConfigError::MissingData { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+/// The line and column of `path`'s last key in `source` (`["training", "learning_rate"]`
+/// finds `learning_rate:` after `training:`); `None` when a key is not written in the file.
+pub(crate) fn locate(source: &str, path: &[&str]) -> Option<(usize, usize)> {
+    let mut from = 0;
+    let mut found = None;
+    for key in path {
+        let offset = find_key(&source[from..], key)?;
+        found = Some(from + offset);
+        from += offset + key.len();
+    }
+    let at = found?;
+    let line = source[..at].matches('\n').count() + 1;
+    let col = at - source[..at].rfind('\n').map_or(0, |p| p + 1) + 1;
+    Some((line, col))
+}
+
+/// Offset of `key` written as a field (`key:` with only spaces between), outside comments.
+fn find_key(text: &str, key: &str) -> Option<usize> {
+    let mut start = 0;
+    while let Some(pos) = text[start..].find(key) {
+        let at = start + pos;
+        let before_ok = at == 0 || !text.as_bytes()[at - 1].is_ascii_alphanumeric() && text.as_bytes()[at - 1] != b'_';
+        let after = text[at + key.len()..].trim_start_matches([' ', '\t']);
+        let line_start = text[..at].rfind('\n').map_or(0, |p| p + 1);
+        let in_comment = text[line_start..at].contains("//");
+        if before_ok && after.starts_with(':') && !in_comment {
+            return Some(at);
+        }
+        start = at + key.len();
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::locate;
+
+    #[test]
+    fn finds_nested_keys_and_skips_comments() {
+        let text = "(\n  // learning_rate: 3\n  model: (learning_rate: 1),\n  training: (\n    epochs: 2,\n    learning_rate: 0.1,\n  ),\n)";
+        assert_eq!(locate(text, &["training", "learning_rate"]), Some((6, 5)));
+        assert_eq!(locate(text, &["model", "learning_rate"]), Some((3, 11)));
+        assert_eq!(locate(text, &["training", "seed"]), None);
+    }
+}

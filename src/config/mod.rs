@@ -1,0 +1,12 @@
+//! Experiment files: RON parsed into plain serde types that reject unknown fields, then checked
+//! into an [`Experiment`] before any data is read.
+
+mod checked;
+mod config_error;
+mod spec;
+
+pub use checked::{Experiment, Overrides};
+pub use config_error::ConfigError;
+pub use spec::{
+    AdamSpec, ClassWeights, DatasetSpec, ExperimentFile, LrSchedule, ModelSpec, TrainingSpec,
+};

@@ -1,0 +1,204 @@
+//! The shape of an experiment file, one section per role. Plain data: every field is written in
+//! the file or has the default named here, and unknown fields are errors.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::device::DeviceChoice;
+use crate::geometry::NeighborWindow;
+
+/// A whole experiment file, written `Experiment(...)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Experiment")]
+pub struct ExperimentFile {
+    /// A short name, used for the default output folder `checkpoints/<name>`.
+    pub name: String,
+    /// Where the point clouds come from.
+    pub dataset: DatasetSpec,
+    /// The network.
+    pub model: ModelSpec,
+    /// Optimisation and checkpointing.
+    pub training: TrainingSpec,
+    /// The support domain of every continuous convolution.
+    pub neighbors: NeighborWindow,
+    /// The device to train on.
+    #[serde(default = "default_device")]
+    pub device: DeviceChoice,
+    /// The run folder; `checkpoints/<name>` when absent.
+    #[serde(default)]
+    pub output: Option<PathBuf>,
+}
+
+fn default_device() -> DeviceChoice {
+    DeviceChoice::Flex
+}
+
+/// The dataset of an experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum DatasetSpec {
+    /// Procedurally generated indoor rooms in the S3DIS class set, made from a seed: needs no
+    /// download.
+    SyntheticRooms {
+        /// Rooms to train on.
+        train_rooms: usize,
+        /// Rooms to validate on after every epoch.
+        val_rooms: usize,
+        /// Held-out rooms for `pccn-eval --split test`.
+        test_rooms: usize,
+        /// Points sampled per room.
+        points_per_room: usize,
+        /// Seed of the generator (train, validation and test rooms never share a seed).
+        seed: u64,
+    },
+    /// Stanford 3D Indoor Spaces, `Stanford3dDataset_v1.2_Aligned_Version`.
+    S3dis {
+        /// The folder holding `Area_1` .. `Area_6`.
+        root: PathBuf,
+        /// The area held out for testing (5 in the paper, after SEGCloud).
+        #[serde(default = "default_test_area")]
+        test_area: u8,
+    },
+    /// SemanticKITTI: `sequences/NN/{velodyne,labels}`.
+    SemanticKitti {
+        /// The folder holding `sequences`.
+        root: PathBuf,
+    },
+    /// ModelNet40 (or ModelNet10) meshes, `<class>/{train,test}/*.off`.
+    ModelNet40 {
+        /// The folder holding one subfolder per class.
+        root: PathBuf,
+    },
+    /// Scene flow pairs as preprocessed by HPLFlowNet, `<id>/pc1.npy` and `pc2.npy`.
+    SceneFlow {
+        /// The folder holding one subfolder per pair.
+        root: PathBuf,
+    },
+}
+
+fn default_test_area() -> u8 {
+    5
+}
+
+/// The network of an experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ModelSpec {
+    /// The paper's indoor segmentation network: continuous convolutions with batch norm and
+    /// ReLU, the last one wider, max pooling over the cloud concatenated back onto every point,
+    /// and a fully connected layer to the classes.
+    IndoorPccn {
+        /// Continuous convolution layers (8 in the paper).
+        layers: usize,
+        /// Features of every layer but the last (32 in the paper).
+        hidden: usize,
+        /// Features of the last layer (128 in the paper).
+        last: usize,
+        /// Hidden widths of each layer's kernel MLP.
+        kernel_hidden: Vec<usize>,
+        /// Residual connections between the hidden layers.
+        #[serde(default)]
+        residual: bool,
+    },
+}
+
+/// Optimisation and checkpointing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingSpec {
+    /// Passes over the training set.
+    pub epochs: usize,
+    /// Clouds per step.
+    pub batch_size: usize,
+    /// Adam's step size at the start of training.
+    pub learning_rate: f64,
+    /// How the learning rate changes over the epochs.
+    #[serde(default)]
+    pub schedule: LrSchedule,
+    /// Adam's moment settings.
+    #[serde(default)]
+    pub adam: AdamSpec,
+    /// L2 weight decay added to the gradients (0 for none).
+    #[serde(default)]
+    pub weight_decay: f64,
+    /// Per-class weights of the cross entropy.
+    #[serde(default)]
+    pub class_weights: ClassWeights,
+    /// Seed of the weights and of the data order.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Write a checkpoint every this many epochs (the last epoch always gets one).
+    #[serde(default = "one")]
+    pub checkpoint_every: usize,
+    /// Checkpoints kept besides the best one.
+    #[serde(default = "default_keep")]
+    pub keep_last: usize,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn one() -> usize {
+    1
+}
+fn default_keep() -> usize {
+    3
+}
+
+/// Learning-rate schedules, as a function of the epoch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub enum LrSchedule {
+    /// The same rate throughout.
+    #[default]
+    Constant,
+    /// Multiply by `gamma` every `every` epochs.
+    Step { every: usize, gamma: f64 },
+    /// Cosine from the initial rate down to `min_learning_rate` at the last epoch.
+    Cosine { min_learning_rate: f64 },
+}
+
+/// Adam's moment settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdamSpec {
+    /// First-moment decay.
+    #[serde(default = "beta1")]
+    pub beta1: f32,
+    /// Second-moment decay.
+    #[serde(default = "beta2")]
+    pub beta2: f32,
+    /// Added to the denominator.
+    #[serde(default = "epsilon")]
+    pub epsilon: f32,
+}
+
+fn beta1() -> f32 {
+    0.9
+}
+fn beta2() -> f32 {
+    0.999
+}
+fn epsilon() -> f32 {
+    1e-8
+}
+
+impl Default for AdamSpec {
+    fn default() -> Self {
+        AdamSpec { beta1: beta1(), beta2: beta2(), epsilon: epsilon() }
+    }
+}
+
+/// Per-class weights of the cross entropy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub enum ClassWeights {
+    /// Every class weighs 1.
+    #[default]
+    Uniform,
+    /// `1 / ln(1.2 + frequency)` of each class in the training set (the reweighting of ENet,
+    /// common in lidar segmentation).
+    InverseLogFrequency,
+    /// One weight per class, in class order.
+    Given(Vec<f32>),
+}

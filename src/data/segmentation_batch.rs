@@ -1,0 +1,86 @@
+//! Labelled clouds and batches of them, with their neighbourhoods, ready for a device.
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+use crate::geometry::{CloudBatch, NeighborError, NeighborWindow, Neighborhood, search_neighbors};
+use crate::nn::NeighborTensors;
+
+/// One cloud with a label per point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SegmentationCloud {
+    /// A name for reports and prediction files.
+    pub name: String,
+    /// Positions `[n, 3]` in metres.
+    pub positions: Vec<f32>,
+    /// Input features `[n, feature_dim]`.
+    pub features: Vec<f32>,
+    /// Features per point.
+    pub feature_dim: usize,
+    /// Class per point `[n]`.
+    pub labels: Vec<u32>,
+}
+
+impl SegmentationCloud {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// True when the cloud has no points.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    /// The neighbourhood of every point among the cloud's own points.
+    pub fn neighborhood(&self, window: NeighborWindow) -> Result<Neighborhood, NeighborError> {
+        let cloud = CloudBatch::single(self.positions.clone(), 3);
+        search_neighbors(&cloud, &cloud, window)
+    }
+}
+
+/// Several clouds concatenated, as tensors on one device.
+#[derive(Clone, Debug)]
+pub struct SegmentationBatch {
+    /// `[n, 3]`
+    pub positions: Tensor<2>,
+    /// `[n, feature_dim]`
+    pub features: Tensor<2>,
+    /// `[n]`
+    pub labels: Tensor<1, Int>,
+    /// Neighbours of every point within its own cloud, global indices, `[n, k]`.
+    pub neighbors: NeighborTensors,
+    /// `clouds + 1` point offsets.
+    pub offsets: Vec<usize>,
+}
+
+impl SegmentationBatch {
+    /// Concatenates `clouds` (with their precomputed neighbourhoods) onto `device`.
+    pub fn new(clouds: &[(&SegmentationCloud, &Neighborhood)], device: &Device) -> Self {
+        let n: usize = clouds.iter().map(|(c, _)| c.len()).sum();
+        let feature_dim = clouds[0].0.feature_dim;
+        let k = clouds[0].1.k;
+        let mut positions = Vec::with_capacity(n * 3);
+        let mut features = Vec::with_capacity(n * feature_dim);
+        let mut labels = Vec::with_capacity(n);
+        let mut merged = Neighborhood { indices: Vec::with_capacity(n * k), valid: Vec::with_capacity(n * k), queries: n, k };
+        let mut offsets = vec![0];
+        for (cloud, neighborhood) in clouds {
+            assert_eq!(cloud.feature_dim, feature_dim, "clouds of one batch share their features");
+            assert_eq!(neighborhood.k, k, "clouds of one batch share their window");
+            let base = *offsets.last().unwrap() as u32;
+            positions.extend_from_slice(&cloud.positions);
+            features.extend_from_slice(&cloud.features);
+            labels.extend(cloud.labels.iter().map(|&l| l as i64));
+            merged.indices.extend(neighborhood.indices.iter().map(|&i| i + base));
+            merged.valid.extend_from_slice(&neighborhood.valid);
+            offsets.push(offsets.last().unwrap() + cloud.len());
+        }
+        SegmentationBatch {
+            positions: Tensor::from_data(TensorData::new(positions, [n, 3]), device),
+            features: Tensor::from_data(TensorData::new(features, [n, feature_dim]), device),
+            labels: Tensor::from_data(TensorData::new(labels, [n]), device),
+            neighbors: NeighborTensors::new(&merged, device),
+            offsets,
+        }
+    }
+}

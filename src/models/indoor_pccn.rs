@@ -1,0 +1,99 @@
+//! The paper's indoor segmentation network (S3DIS): continuous convolutions with batch norm
+//! and ReLU (32 features, the last 128), max pooling over the whole cloud concatenated back
+//! onto every point (256 features), and a fully connected layer to the 13 classes.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::{Device, Tensor};
+
+use crate::nn::{
+    ContinuousConvConfig, NeighborTensors, ResidualBlock, ResidualBlockConfig, concat_global_feature,
+    global_max_pool, linear_rows,
+};
+
+/// Configuration of an [`IndoorPccn`].
+#[derive(Config, Debug)]
+pub struct IndoorPccnConfig {
+    /// Input features per point (6 for xyz + rgb).
+    pub in_features: usize,
+    /// Classes to predict.
+    pub classes: usize,
+    /// Continuous convolution layers (8 in the paper).
+    #[config(default = 8)]
+    pub layers: usize,
+    /// Features of every layer but the last.
+    #[config(default = 32)]
+    pub hidden: usize,
+    /// Features of the last layer.
+    #[config(default = 128)]
+    pub last: usize,
+    /// Hidden widths of each kernel MLP.
+    #[config(default = "vec![32]")]
+    pub kernel_hidden: Vec<usize>,
+    /// Residual connections where the width stays the same.
+    #[config(default = false)]
+    pub residual: bool,
+}
+
+/// Per-point class scores for indoor scenes.
+#[derive(Module, Debug)]
+pub struct IndoorPccn {
+    /// The continuous convolution layers, input first.
+    pub blocks: Vec<ResidualBlock>,
+    /// `[2 * last, classes]`.
+    pub head: Linear,
+}
+
+impl IndoorPccnConfig {
+    /// Builds the network.
+    pub fn init(&self, device: &Device) -> IndoorPccn {
+        assert!(self.layers >= 1, "layers must be at least 1, got {}", self.layers);
+        let widths: Vec<usize> = std::iter::once(self.in_features)
+            .chain(std::iter::repeat_n(self.hidden, self.layers - 1))
+            .chain([self.last])
+            .collect();
+        let blocks = widths
+            .windows(2)
+            .map(|w| {
+                let conv = ContinuousConvConfig::new(w[0], w[1]).with_kernel_hidden(self.kernel_hidden.clone());
+                ResidualBlockConfig::new(conv).with_skip(self.residual && w[0] == w[1]).init(device)
+            })
+            .collect();
+        IndoorPccn { blocks, head: LinearConfig::new(2 * self.last, self.classes).init(device) }
+    }
+}
+
+impl IndoorPccn {
+    /// # Shapes
+    /// - features: `[n, in_features]`, positions: `[n, 3]`
+    /// - neighbors: `[n, k]`, within each cloud of `offsets` (`clouds + 1` entries)
+    /// - output: `[n, classes]` logits
+    pub fn forward(
+        &self,
+        features: Tensor<2>,
+        positions: Tensor<2>,
+        neighbors: &NeighborTensors,
+        offsets: &[usize],
+    ) -> Tensor<2> {
+        let h = self.blocks.iter().fold(features, |h, block| block.forward(h, positions.clone(), neighbors));
+        let global = global_max_pool(h.clone(), offsets);
+        let joined = concat_global_feature(h, global, offsets);
+        linear_rows(joined, self.head.weight.val(), self.head.bias.as_ref().map(|b| b.val()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_papers_network_has_the_papers_shape() {
+        let device = Device::flex();
+        let model = IndoorPccnConfig::new(6, 13).init(&device);
+        assert_eq!(model.blocks.len(), 8);
+        assert_eq!(model.blocks[0].conv.in_features, 6);
+        assert_eq!(model.blocks[7].conv.out_features, 128);
+        assert_eq!(model.head.weight.dims(), [256, 13]);
+    }
+}

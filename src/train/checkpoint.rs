@@ -1,0 +1,260 @@
+//! Checkpoints: model, optimizer state, epoch, step, data-order seed, the experiment as run and
+//! the metrics so far, written atomically (a temporary folder, then one rename), the last few
+//! and the best kept.
+//!
+//! Layout of a run folder:
+//!
+//!     experiment.ron            the experiment as run, overrides included
+//!     metrics.jsonl             one line per finished epoch
+//!     best.json                 which checkpoint is best, and by what
+//!     checkpoints/epoch-0003/   model.bpk, optimizer.bpk, state.json
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::Bytes;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PccnError, Result};
+use crate::io::write_atomically;
+
+const MODEL_FILE: &str = "model.bpk";
+const OPTIMIZER_FILE: &str = "optimizer.bpk";
+const STATE_FILE: &str = "state.json";
+const BEST_FILE: &str = "best.json";
+
+/// Metrics of one finished epoch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// 1-based epoch number.
+    pub epoch: usize,
+    /// Optimizer steps taken so far.
+    pub step: usize,
+    /// The epoch's learning rate.
+    pub learning_rate: f64,
+    /// Mean training loss over the epoch's batches.
+    pub train_loss: f64,
+    /// Validation mIoU, mAcc and point accuracy (`None` when undefined).
+    pub val_miou: Option<f64>,
+    /// Validation mean class accuracy.
+    pub val_macc: Option<f64>,
+    /// Validation point accuracy.
+    pub val_point_acc: Option<f64>,
+    /// Wall time of the epoch, training and validation.
+    pub seconds: f64,
+    /// Training points per second.
+    pub points_per_second: f64,
+}
+
+/// The best checkpoint so far.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BestRecord {
+    /// Folder name under `checkpoints/`.
+    pub checkpoint: String,
+    /// The metric compared (`val_miou`).
+    pub metric: String,
+    /// Its value.
+    pub value: f64,
+    /// The epoch it was reached in.
+    pub epoch: usize,
+}
+
+/// Everything besides the weights that resuming needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainingState {
+    /// Epochs completed.
+    pub epoch: usize,
+    /// Optimizer steps taken.
+    pub step: usize,
+    /// The training seed; the data order of epoch `e` is drawn from `data_order_seed(seed, e)`,
+    /// so the seed and the epoch are the whole random state.
+    pub seed: u64,
+    /// The experiment as run (RON).
+    pub experiment: String,
+    /// One record per finished epoch.
+    pub history: Vec<EpochRecord>,
+    /// The best checkpoint so far.
+    pub best: Option<BestRecord>,
+}
+
+/// The seed of epoch `epoch`'s data order.
+pub fn data_order_seed(seed: u64, epoch: usize) -> u64 {
+    seed ^ (epoch as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407)
+}
+
+/// One checkpoint on disk.
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    /// Its folder.
+    pub dir: PathBuf,
+    /// Its `state.json`.
+    pub state: TrainingState,
+}
+
+impl Checkpoint {
+    /// Opens a checkpoint folder, a file inside one (`model.bpk`, `state.json`), or a run folder
+    /// (its best checkpoint, else its latest).
+    pub fn open(path: &Path) -> Result<Self> {
+        let dir = if path.is_file() {
+            path.parent().map(Path::to_path_buf).unwrap_or_default()
+        } else if path.join(STATE_FILE).is_file() {
+            path.to_path_buf()
+        } else if path.join("checkpoints").is_dir() {
+            let store = CheckpointStore::new(path);
+            match store.best()? {
+                Some(best) => best,
+                None => store.latest()?.ok_or_else(|| PccnError::format(path, "this run folder holds no checkpoint yet"))?,
+            }
+        } else {
+            return Err(PccnError::format(
+                path,
+                "not a checkpoint: expected a run folder (with checkpoints/), a checkpoint folder (with state.json) or a file inside one",
+            ));
+        };
+        let state_path = dir.join(STATE_FILE);
+        let text = std::fs::read_to_string(&state_path).map_err(|e| PccnError::io(&state_path, e))?;
+        let state = serde_json::from_str(&text).map_err(|e| PccnError::format(&state_path, e.to_string()))?;
+        Ok(Checkpoint { dir, state })
+    }
+
+    /// Loads the weights into `model` (built from the same config).
+    pub fn load_model<M: Module>(&self, mut model: M) -> Result<M> {
+        let path = self.dir.join(MODEL_FILE);
+        let bytes = std::fs::read(&path).map_err(|e| PccnError::io(&path, e))?;
+        let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)));
+        model.load_from(&mut store).map_err(|e| PccnError::format(&path, format!("cannot load the weights: {e}")))?;
+        Ok(model)
+    }
+
+    /// Loads the optimizer state.
+    pub fn load_optimizer(&self, optimizer: ModuleOptimizer) -> Result<ModuleOptimizer> {
+        let path = self.dir.join(OPTIMIZER_FILE);
+        let bytes = std::fs::read(&path).map_err(|e| PccnError::io(&path, e))?;
+        optimizer
+            .from_bytes(Bytes::from_bytes_vec(bytes))
+            .map_err(|e| PccnError::format(&path, format!("cannot load the optimizer state: {e}")))
+    }
+}
+
+/// The checkpoints of one run folder.
+#[derive(Clone, Debug)]
+pub struct CheckpointStore {
+    run_dir: PathBuf,
+}
+
+impl CheckpointStore {
+    /// The store of `run_dir`.
+    pub fn new(run_dir: &Path) -> Self {
+        CheckpointStore { run_dir: run_dir.to_path_buf() }
+    }
+
+    fn checkpoints_dir(&self) -> PathBuf {
+        self.run_dir.join("checkpoints")
+    }
+
+    /// Writes a checkpoint for `state.epoch`, points `best.json` at it when it is the best,
+    /// and removes all but the last `keep_last` (and the best).
+    pub fn save<M: Module>(&self, model: &M, optimizer: &ModuleOptimizer, state: &TrainingState, keep_last: usize) -> Result<PathBuf> {
+        let root = self.checkpoints_dir();
+        std::fs::create_dir_all(&root).map_err(|e| PccnError::io(&root, e))?;
+        let name = format!("epoch-{:04}", state.epoch);
+        let final_dir = root.join(&name);
+        let tmp = root.join(format!(".tmp-{name}-{}", std::process::id()));
+        let io = |p: &Path, e| PccnError::io(p, e);
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+        }
+        std::fs::create_dir(&tmp).map_err(|e| io(&tmp, e))?;
+
+        let mut store = BurnpackStore::from_bytes(None);
+        model.save_into(&mut store).map_err(|e| PccnError::format(&tmp, format!("cannot serialise the model: {e}")))?;
+        let model_bytes = store.get_bytes().map_err(|e| PccnError::format(&tmp, format!("cannot serialise the model: {e}")))?;
+        write_synced(&tmp.join(MODEL_FILE), &model_bytes)?;
+        let optim_bytes = optimizer.into_bytes().map_err(|e| PccnError::format(&tmp, format!("cannot serialise the optimizer: {e}")))?;
+        write_synced(&tmp.join(OPTIMIZER_FILE), &optim_bytes)?;
+        write_synced(&tmp.join(STATE_FILE), serde_json::to_string_pretty(state).expect("state serialises").as_bytes())?;
+
+        if final_dir.exists() {
+            std::fs::remove_dir_all(&final_dir).map_err(|e| io(&final_dir, e))?;
+        }
+        std::fs::rename(&tmp, &final_dir).map_err(|e| io(&final_dir, e))?;
+        sync_dir(&root);
+
+        if let Some(best) = &state.best {
+            let text = serde_json::to_string_pretty(best).expect("best serialises");
+            write_atomically(&self.run_dir.join(BEST_FILE), text.as_bytes())?;
+        }
+        self.prune(keep_last, state.best.as_ref().map(|b| b.checkpoint.as_str()))?;
+        Ok(final_dir)
+    }
+
+    /// Finished checkpoints, oldest first, as `(epoch, folder)`; half-written ones are skipped.
+    pub fn list(&self) -> Result<Vec<(usize, PathBuf)>> {
+        let root = self.checkpoints_dir();
+        if !root.is_dir() {
+            return Ok(vec![]);
+        }
+        let mut found = Vec::new();
+        for entry in std::fs::read_dir(&root).map_err(|e| PccnError::io(&root, e))? {
+            let path = entry.map_err(|e| PccnError::io(&root, e))?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            if let Some(epoch) = name.strip_prefix("epoch-").and_then(|e| e.parse().ok())
+                && path.join(STATE_FILE).is_file()
+            {
+                found.push((epoch, path));
+            }
+        }
+        found.sort();
+        Ok(found)
+    }
+
+    /// The newest finished checkpoint.
+    pub fn latest(&self) -> Result<Option<PathBuf>> {
+        Ok(self.list()?.pop().map(|(_, p)| p))
+    }
+
+    /// The checkpoint `best.json` names, if it still exists.
+    pub fn best(&self) -> Result<Option<PathBuf>> {
+        let path = self.run_dir.join(BEST_FILE);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| PccnError::io(&path, e))?;
+        let best: BestRecord = serde_json::from_str(&text).map_err(|e| PccnError::format(&path, e.to_string()))?;
+        let dir = self.checkpoints_dir().join(best.checkpoint);
+        Ok(dir.join(STATE_FILE).is_file().then_some(dir))
+    }
+
+    fn prune(&self, keep_last: usize, best: Option<&str>) -> Result<()> {
+        let all = self.list()?;
+        let cut = all.len().saturating_sub(keep_last.max(1));
+        for (_, dir) in &all[..cut] {
+            if dir.file_name().and_then(|n| n.to_str()) != best {
+                std::fs::remove_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
+            }
+        }
+        // Leftovers of a process killed while writing.
+        let root = self.checkpoints_dir();
+        for entry in std::fs::read_dir(&root).map_err(|e| PccnError::io(&root, e))?.flatten() {
+            let name = entry.file_name();
+            if name.to_string_lossy().starts_with(".tmp-") && !name.to_string_lossy().ends_with(&format!("-{}", std::process::id())) {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+        Ok(())
+    }
+}
+
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let mut file = std::fs::File::create(path).map_err(|e| PccnError::io(path, e))?;
+    file.write_all(bytes).and_then(|_| file.sync_all()).map_err(|e| PccnError::io(path, e))
+}
+
+fn sync_dir(dir: &Path) {
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+}

@@ -1,0 +1,53 @@
+//! Class-weighted cross entropy.
+
+use burn::tensor::{Int, Tensor, activation};
+
+use crate::config::ClassWeights;
+
+/// Mean cross entropy of `[n, c]` logits against `[n]` labels, weighted per class:
+/// `sum_i w[y_i] * -log p_i(y_i) / sum_i w[y_i]` (plain mean without weights).
+pub fn cross_entropy(logits: Tensor<2>, labels: Tensor<1, Int>, weights: Option<Tensor<1>>) -> Tensor<1> {
+    let [n, _] = logits.dims();
+    let log_p = activation::log_softmax(logits, 1);
+    let picked = log_p.gather(1, labels.clone().reshape([n, 1])).reshape([n]);
+    match weights {
+        None => picked.mean().neg(),
+        Some(weights) => {
+            let w = weights.gather(0, labels);
+            (picked * w.clone()).sum().neg() / w.sum()
+        }
+    }
+}
+
+/// The per-class weights an experiment asks for, from the training labels' histogram.
+/// `None` for uniform weights.
+pub fn class_weights(spec: &ClassWeights, histogram: &[u64]) -> Option<Vec<f32>> {
+    match spec {
+        ClassWeights::Uniform => None,
+        ClassWeights::Given(weights) => Some(weights.clone()),
+        ClassWeights::InverseLogFrequency => {
+            let total: u64 = histogram.iter().sum::<u64>().max(1);
+            Some(histogram.iter().map(|&c| 1.0 / (1.02 + c as f64 / total as f64).ln() as f32).collect())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, TensorData};
+
+    #[test]
+    fn matches_a_hand_computed_value() {
+        let device = Device::flex();
+        let logits = Tensor::<2>::from_data(TensorData::new(vec![0.0f32, 0.0, 2.0, 0.0], [2, 2]), &device);
+        let labels = Tensor::<1, Int>::from_data(TensorData::new(vec![0i64, 1], [2]), &device);
+        // -log(1/2) and -log(1 / (1 + e^2))
+        let expected = [std::f32::consts::LN_2, (1.0 + 2f32.exp()).ln()];
+        let plain = cross_entropy(logits.clone(), labels.clone(), None).into_scalar::<f32>();
+        assert!((plain - (expected[0] + expected[1]) / 2.0).abs() < 1e-5);
+        let w = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 3.0], [2]), &device);
+        let weighted = cross_entropy(logits, labels, Some(w)).into_scalar::<f32>();
+        assert!((weighted - (expected[0] + 3.0 * expected[1]) / 4.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,107 @@
+//! Experiment files: what parses, and the errors for what does not, each naming the file, the
+//! line and column, and the field.
+
+use std::path::{Path, PathBuf};
+
+use pccn::DeviceChoice;
+use pccn::config::{ConfigError, Experiment, Overrides};
+
+fn demo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/demo.ron")
+}
+
+fn demo_text() -> String {
+    std::fs::read_to_string(demo()).unwrap()
+}
+
+fn error_of(text: &str) -> ConfigError {
+    Experiment::from_source(Path::new("configs/edited.ron"), text, &Overrides::default()).unwrap_err()
+}
+
+#[test]
+fn the_shipped_demo_parses_and_round_trips() {
+    let experiment = Experiment::load(&demo(), &Overrides::default()).unwrap();
+    assert_eq!(experiment.spec().name, "demo");
+    assert_eq!(experiment.run_dir(), PathBuf::from("checkpoints/demo"));
+    let again = Experiment::from_source(Path::new("copy.ron"), &experiment.to_ron(), &Overrides::default()).unwrap();
+    assert_eq!(again.spec(), experiment.spec());
+}
+
+#[test]
+fn a_misspelled_field_is_an_error_with_its_position() {
+    let text = demo_text().replace("learning_rate: 0.01", "learnig_rate: 0.01");
+    let err = error_of(&text).to_string();
+    assert!(err.starts_with("configs/edited.ron:"), "{err}");
+    assert!(err.contains("learnig_rate"), "{err}");
+    let line = text.lines().position(|l| l.contains("learnig_rate")).unwrap() + 1;
+    assert!(err.contains(&format!(":{line}:")), "expected line {line}: {err}");
+}
+
+#[test]
+fn a_wrong_type_is_an_error_with_its_position() {
+    let text = demo_text().replace("epochs: 20", "epochs: \"twenty\"");
+    let err = error_of(&text).to_string();
+    let line = text.lines().position(|l| l.contains("twenty")).unwrap() + 1;
+    assert!(err.contains(&format!("edited.ron:{line}:")), "{err}");
+}
+
+#[test]
+fn impossible_values_name_the_field_and_line() {
+    let text = demo_text().replace("Knn(k: 16)", "Knn(k: 0)");
+    let err = error_of(&text);
+    assert_eq!(err.field(), Some("neighbors.k"));
+    let line = text.lines().position(|l| l.contains("Knn(k: 0)")).unwrap() + 1;
+    assert!(err.to_string().contains(&format!("edited.ron:{line}:")), "{err}");
+
+    let text = demo_text().replace("learning_rate: 0.01", "learning_rate: -0.01");
+    let err = error_of(&text);
+    assert_eq!(err.field(), Some("training.learning_rate"));
+    assert!(err.to_string().contains("-0.01"), "{err}");
+
+    let text = demo_text().replace("batch_size: 2", "batch_size: 0");
+    assert_eq!(error_of(&text).field(), Some("training.batch_size"));
+    let text = demo_text().replace("kernel_hidden: [16]", "kernel_hidden: []");
+    assert_eq!(error_of(&text).field(), Some("model.kernel_hidden"));
+}
+
+#[test]
+fn a_missing_data_folder_says_what_belongs_there_and_where_it_comes_from() {
+    let text = r#"Experiment(
+    name: "s3dis",
+    dataset: S3dis(root: "/nowhere/Stanford3dDataset_v1.2_Aligned_Version"),
+    model: IndoorPccn(layers: 8, hidden: 32, last: 128, kernel_hidden: [32]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.001),
+    neighbors: Knn(k: 16),
+)"#;
+    let err = error_of(text);
+    assert_eq!(err.field(), Some("dataset.root"));
+    let message = err.to_string();
+    assert!(message.contains("edited.ron:3:"), "{message}");
+    assert!(message.contains("does not exist") && message.contains("Area_1") && message.contains("get it from"), "{message}");
+}
+
+#[test]
+fn overrides_are_applied_and_saved_with_the_run() {
+    let overrides = Overrides {
+        device: Some(DeviceChoice::Ndarray),
+        epochs: Some(3),
+        output: Some(PathBuf::from("/tmp/somewhere")),
+        data_root: None,
+    };
+    let experiment = Experiment::load(&demo(), &overrides).unwrap();
+    assert_eq!(experiment.spec().training.epochs, 3);
+    assert_eq!(experiment.run_dir(), PathBuf::from("/tmp/somewhere"));
+    let saved = experiment.to_ron();
+    assert!(saved.contains("epochs: 3") && saved.contains("device: ndarray"), "{saved}");
+
+    // --data-root cannot apply to generated rooms.
+    let overrides = Overrides { data_root: Some(PathBuf::from("/data")), ..Overrides::default() };
+    let err = Experiment::load(&demo(), &overrides).unwrap_err();
+    assert!(err.to_string().contains("--data-root"), "{err}");
+}
+
+#[test]
+fn a_missing_file_names_it() {
+    let err = Experiment::load(Path::new("configs/none.ron"), &Overrides::default()).unwrap_err();
+    assert!(err.to_string().starts_with("configs/none.ron:"), "{err}");
+}

@@ -1,0 +1,143 @@
+//! Training runs end to end on a tiny generated experiment: checkpoints round-trip, a resumed
+//! run continues exactly, a process killed mid-run resumes from its last checkpoint, a
+//! non-finite loss stops cleanly, and a CPU-trained checkpoint evaluates the same on wgpu.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::{temp_dir, test_devices, tiny_experiment};
+use pccn::DeviceChoice;
+use pccn::config::{Experiment, Overrides};
+use pccn::data::Split;
+use pccn::eval::evaluate_checkpoint;
+use pccn::train::{Checkpoint, CheckpointStore, TrainError, TrainOptions, train};
+
+fn experiment(path: &Path, epochs: Option<usize>, output: Option<&Path>) -> Experiment {
+    let overrides = Overrides { epochs, output: output.map(Path::to_path_buf), ..Overrides::default() };
+    Experiment::load(path, &overrides).unwrap()
+}
+
+fn quiet() -> TrainOptions {
+    TrainOptions { resume: None, quiet: true }
+}
+
+#[test]
+fn a_resumed_run_matches_an_uninterrupted_one() {
+    let dir = temp_dir("resume");
+    let config = tiny_experiment(&dir, 3, 0.01);
+
+    let straight = train(&experiment(&config, None, Some(&dir.join("straight"))), &quiet()).unwrap();
+    train(&experiment(&config, Some(1), Some(&dir.join("resumed"))), &quiet()).unwrap();
+    let resumed = train(
+        &experiment(&config, None, Some(&dir.join("resumed"))),
+        &TrainOptions { resume: Some(None), quiet: true },
+    )
+    .unwrap();
+
+    assert_eq!(straight.history.len(), 3);
+    assert_eq!(resumed.history.len(), 3);
+    for (a, b) in straight.history.iter().zip(&resumed.history) {
+        assert_eq!(a.step, b.step);
+        assert!((a.train_loss - b.train_loss).abs() <= 1e-6 * a.train_loss.abs().max(1.0), "epoch {}: {} vs {}", a.epoch, a.train_loss, b.train_loss);
+        assert_eq!(a.val_miou, b.val_miou, "epoch {}", a.epoch);
+    }
+    // Same weights: the final checkpoints predict the same on every test point.
+    let (_, _, p1) = evaluate_checkpoint(&dir.join("straight/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap();
+    let (_, _, p2) = evaluate_checkpoint(&dir.join("resumed/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap();
+    assert_eq!(p1, p2);
+    // The metrics history holds every epoch once.
+    let lines = std::fs::read_to_string(dir.join("resumed/metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 3);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_fresh_run_refuses_a_folder_with_checkpoints() {
+    let dir = temp_dir("refuse");
+    let config = tiny_experiment(&dir, 1, 0.01);
+    train(&experiment(&config, None, None), &quiet()).unwrap();
+    let err = train(&experiment(&config, None, None), &quiet()).unwrap_err().to_string();
+    assert!(err.contains("--resume"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_non_finite_loss_stops_and_keeps_the_last_good_checkpoint() {
+    let dir = temp_dir("nan");
+    let good = tiny_experiment(&dir, 1, 0.01);
+    train(&experiment(&good, None, None), &quiet()).unwrap();
+    let before = std::fs::read(dir.join("run/checkpoints/epoch-0001/model.bpk")).unwrap();
+
+    // Continue with an absurd learning rate: the weights blow up and the loss with them.
+    let text = std::fs::read_to_string(&good).unwrap().replace("learning_rate: 1e-2", "learning_rate: 1e30");
+    let bad = dir.join("bad.ron");
+    std::fs::write(&bad, text).unwrap();
+    let err = train(&experiment(&bad, Some(6), None), &TrainOptions { resume: Some(None), quiet: true }).unwrap_err();
+    match &err {
+        TrainError::NonFiniteLoss { last_checkpoint: Some(path), .. } => {
+            assert!(path.ends_with("epoch-0001"), "{err}")
+        }
+        other => panic!("expected a non-finite loss, got {other}"),
+    }
+    assert!(err.to_string().contains("epoch-0001"), "{err}");
+    assert_eq!(std::fs::read(dir.join("run/checkpoints/epoch-0001/model.bpk")).unwrap(), before);
+    Checkpoint::open(&dir.join("run")).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_killed_training_process_resumes_from_its_last_checkpoint() {
+    let dir = temp_dir("kill");
+    let config = tiny_experiment(&dir, 8, 0.01);
+    // More, smaller steps per epoch, so that the kill lands inside an epoch.
+    let text = std::fs::read_to_string(&config).unwrap().replace("train_rooms: 4", "train_rooms: 24").replace("batch_size: 2", "batch_size: 1");
+    std::fs::write(&config, text).unwrap();
+    let binary = env!("CARGO_BIN_EXE_pccn-train");
+    let mut child = Command::new(binary).args(["--config", config.to_str().unwrap(), "--quiet"]).spawn().unwrap();
+    let store = CheckpointStore::new(&dir.join("run"));
+    let started = Instant::now();
+    while store.list().unwrap().len() < 2 {
+        assert!(started.elapsed() < Duration::from_secs(300), "no checkpoint appeared");
+        assert!(child.try_wait().unwrap().is_none(), "training ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+
+    // Every finished checkpoint loads; nothing half-written is listed.
+    let finished = store.list().unwrap();
+    assert!(!finished.is_empty());
+    for (_, path) in &finished {
+        let checkpoint = Checkpoint::open(path).unwrap();
+        assert!(checkpoint.state.epoch >= 1);
+    }
+    let status = Command::new(binary).args(["--config", config.to_str().unwrap(), "--quiet", "--resume"]).status().unwrap();
+    assert!(status.success());
+    let last = Checkpoint::open(&store.latest().unwrap().unwrap()).unwrap();
+    assert_eq!(last.state.epoch, 8);
+    let epochs: Vec<usize> = last.state.history.iter().map(|r| r.epoch).collect();
+    assert_eq!(epochs, (1..=8).collect::<Vec<_>>());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_cpu_trained_checkpoint_evaluates_the_same_on_every_device() {
+    let dir = temp_dir("devices");
+    let config = tiny_experiment(&dir, 2, 0.01);
+    train(&experiment(&config, None, None), &quiet()).unwrap();
+    let run = dir.join("run");
+    let (reference, _, flex) = evaluate_checkpoint(&run, None, &Overrides::default(), Split::Test).unwrap();
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+        let overrides = Overrides { device: Some(device), ..Overrides::default() };
+        let (evaluation, _, other) = evaluate_checkpoint(&run, None, &overrides, Split::Test).unwrap();
+        let total: usize = flex.iter().map(Vec::len).sum();
+        let agree: usize = flex.iter().zip(&other).map(|(a, b)| a.iter().zip(b).filter(|(x, y)| x == y).count()).sum();
+        assert!(agree as f64 >= 0.999 * total as f64, "{device}: {agree} of {total} predictions agree with flex");
+        let (a, b) = (reference.metrics.miou.unwrap(), evaluation.metrics.miou.unwrap());
+        assert!((a - b).abs() < 0.01, "{device}: mIoU {b} vs flex {a}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
