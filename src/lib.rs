@@ -2,7 +2,28 @@
 //! Urtasun, CVPR 2018) on burn.
 //!
 //! Data flows one way: point sets ([`geometry`]) give neighbour lists, which the layers of
-//! [`nn`] convolve over on any burn device ([`device`]).
+//! [`nn`] convolve over on any burn device ([`device`]); [`models`] are built from them,
+//! [`config`] describes experiments, [`train`] fits them and [`eval`] scores them.
+//!
+//! ```
+//! use pccn::DeviceChoice;
+//! use pccn::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+//! use pccn::nn::{ContinuousConvConfig, NeighborTensors};
+//! use burn::tensor::{Tensor, TensorData};
+//!
+//! // Four points on a line, each convolved over its 2 nearest neighbours.
+//! let xyz = vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 3.0, 0.0, 0.0];
+//! let cloud = CloudBatch::single(xyz.clone(), 3);
+//! let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: 2 }).unwrap();
+//! assert_eq!(found.row(0).0, &[0, 1]);
+//!
+//! let device = DeviceChoice::Flex.device();
+//! let positions = Tensor::<2>::from_data(TensorData::new(xyz, [4, 3]), &device);
+//! let features = Tensor::<2>::ones([4, 5], &device);
+//! let layer = ContinuousConvConfig::new(5, 8).init(&device);
+//! let h = layer.forward(features, positions.clone(), positions, &NeighborTensors::new(&found, &device));
+//! assert_eq!(h.dims(), [4, 8]);
+//! ```
 
 pub mod device;
 pub mod error;

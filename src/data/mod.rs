@@ -1,12 +1,16 @@
-//! Point clouds for training and evaluation: labelled clouds, batches of them, and the
-//! generated indoor rooms of the embedded demo.
+//! Point clouds for training and evaluation: labelled clouds, batches of them, the generated
+//! indoor rooms of the embedded demo, and readers of the real datasets' files.
 
 mod indoor_classes;
+mod off_mesh;
 mod segmentation_batch;
+mod semantic_kitti;
 mod splits;
 mod synthetic_rooms;
 
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
+pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use segmentation_batch::{SegmentationBatch, SegmentationCloud};
+pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
 pub use synthetic_rooms::{RoomGenerator, generate_rooms};

@@ -1,7 +1,7 @@
 //! Procedurally generated indoor rooms in the S3DIS class set, made on the fly from a seed:
 //! floor, ceiling, walls with doors, windows and boards cut into them, tables, chairs,
-//! bookcases and clutter, each with its own colour, sampled area-weighted with scanner-like
-//! position noise and colour noise.
+//! bookcases and clutter, each with its own colour, sampled area-weighted (the big planes at a
+//! lower density) with scanner-like position noise and colour noise.
 //!
 //! Features per point: `x - cx, y - cy, z, r, g, b` (positions relative to the room's centre
 //! on the floor, colour in [0, 1]).
@@ -17,6 +17,10 @@ pub const ROOM_FEATURES: usize = 6;
 const POSITION_NOISE: f32 = 0.005;
 /// Standard deviation of the colour noise per channel.
 const COLOUR_NOISE: f32 = 0.04;
+/// Sampling density of the room's big planes (floor, ceiling, walls) relative to objects: a
+/// scanner standing in the room sees nearby furniture at a higher density than far planes, and
+/// the small classes get enough points to be learnt from a few thousand per room.
+const PLANE_DENSITY: f32 = 0.4;
 
 /// A planar rectangle `origin + a * u + b * v` (`a, b` in [0, 1]) with holes in (a, b).
 #[derive(Clone, Debug)]
@@ -77,7 +81,11 @@ impl RoomGenerator {
     pub fn room(&self, seed: u64, index: u64) -> SegmentationCloud {
         let mut rng = SplitMix64::new(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03));
         let patches = layout(&mut rng);
-        let areas: Vec<f32> = patches.iter().map(Patch::area).collect();
+        let planes = [class_index("floor"), class_index("ceiling"), class_index("wall")];
+        let areas: Vec<f32> = patches
+            .iter()
+            .map(|p| p.area() * if planes.contains(&p.class) { PLANE_DENSITY } else { 1.0 })
+            .collect();
         let total: f32 = areas.iter().sum();
         let mut cumulative = Vec::with_capacity(areas.len());
         let mut acc = 0.0;

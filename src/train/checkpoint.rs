@@ -4,10 +4,12 @@
 //!
 //! Layout of a run folder:
 //!
-//!     experiment.ron            the experiment as run, overrides included
-//!     metrics.jsonl             one line per finished epoch
-//!     best.json                 which checkpoint is best, and by what
-//!     checkpoints/epoch-0003/   model.bpk, optimizer.bpk, state.json
+//! ```text
+//! experiment.ron            the experiment as run, overrides included
+//! metrics.jsonl             one line per finished epoch
+//! best.json                 which checkpoint is best, and by what
+//! checkpoints/epoch-0003/   model.bpk, optimizer.bpk, state.json
+//! ```
 
 use std::path::{Path, PathBuf};
 

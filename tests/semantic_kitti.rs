@@ -1,0 +1,55 @@
+//! The SemanticKITTI reader on the real sample frames in ../shared/data (skipped with a notice
+//! when absent), and its error paths on small files made here.
+
+mod common;
+
+use pccn::data::{ClassMap, IGNORE_LABEL, read_scan};
+
+#[test]
+fn reads_the_real_frames_with_their_counts_and_histograms() {
+    let Some(seq) = common::shared_data("semantic_kitti/sequences/00") else { return };
+    // (frame, points, raw-id histogram of road 40, car 10, unlabeled 0)
+    let expected = [(0, 124_668, 34_228, 4_234, 2_184), (1, 124_605, 33_233, 4_387, 2_170), (2, 124_478, 32_230, 4_725, 2_094)];
+    for (frame, points, road, car, unlabeled) in expected {
+        let name = format!("{frame:06}");
+        let scan = read_scan(
+            &seq.join(format!("velodyne/{name}.bin")),
+            Some(&seq.join(format!("labels/{name}.label"))),
+        )
+        .unwrap();
+        assert_eq!(scan.len(), points);
+        let semantic = scan.semantic.as_ref().unwrap();
+        let count = |id: u16| semantic.iter().filter(|&&s| s == id).count();
+        assert_eq!((count(40), count(10), count(0)), (road, car, unlabeled), "frame {frame}");
+        assert!(scan.points.iter().all(|v| v.is_finite()));
+
+        let classes = ClassMap::semantic_kitti_19().apply(semantic);
+        let ignored = classes.iter().filter(|&&c| c == IGNORE_LABEL).count();
+        // unlabeled, outliers, other-structure and other-object are ignored
+        assert_eq!(ignored, count(0) + count(1) + count(52) + count(99), "frame {frame}");
+        let paper = ClassMap::paper_7().apply(semantic);
+        let road_class = paper.iter().filter(|&&c| c == 6).count();
+        assert_eq!(road_class, count(40) + count(44) + count(60));
+    }
+}
+
+#[test]
+fn broken_files_name_both_files_and_counts() {
+    let dir = common::temp_dir("kitti");
+    let bin = dir.join("000000.bin");
+    std::fs::write(&bin, vec![0u8; 16 * 3]).unwrap();
+    let label = dir.join("000000.label");
+    std::fs::write(&label, vec![0u8; 4 * 2]).unwrap();
+    let err = read_scan(&bin, Some(&label)).unwrap_err().to_string();
+    assert!(err.contains("000000.label") && err.contains("000000.bin") && err.contains("2 labels") && err.contains("3 points"), "{err}");
+
+    std::fs::write(&bin, vec![0u8; 16 * 3 + 5]).unwrap();
+    let err = read_scan(&bin, None).unwrap_err().to_string();
+    assert!(err.contains("000000.bin") && err.contains("53 bytes"), "{err}");
+
+    std::fs::write(&bin, vec![0u8; 16]).unwrap();
+    std::fs::write(&label, vec![0u8; 6]).unwrap();
+    let err = read_scan(&bin, Some(&label)).unwrap_err().to_string();
+    assert!(err.contains("000000.label") && err.contains("6 bytes"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
