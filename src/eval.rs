@@ -97,10 +97,7 @@ pub fn evaluate_checkpoint(
     };
     let splits = crate::data::load_segmentation(&experiment)?;
     let clouds = splits.get(split).to_vec();
-    let neighborhoods: Vec<Neighborhood> = clouds
-        .iter()
-        .map(|c| c.neighborhood(experiment.spec().neighbors).map_err(|e| PccnError::format(&c.name, e.to_string())))
-        .collect::<Result<_>>()?;
+    let neighborhoods = crate::data::cloud_neighborhoods(&clouds, experiment.spec().neighbors)?;
     let device_choice = experiment.spec().device;
     let device = device_choice.device();
     let model = crate::models::build_segmentation_model(&experiment.spec().model, splits.feature_dim(), experiment.classes(), &device);

@@ -14,6 +14,13 @@ fn demo_text() -> String {
     std::fs::read_to_string(demo()).unwrap()
 }
 
+/// The demo text with `from` replaced by `to` (which must occur).
+fn edited(from: &str, to: &str) -> String {
+    let text = demo_text();
+    assert!(text.contains(from), "configs/demo.ron no longer contains `{from}`");
+    text.replace(from, to)
+}
+
 fn error_of(text: &str) -> ConfigError {
     Experiment::from_source(Path::new("configs/edited.ron"), text, &Overrides::default()).unwrap_err()
 }
@@ -29,7 +36,7 @@ fn the_shipped_demo_parses_and_round_trips() {
 
 #[test]
 fn a_misspelled_field_is_an_error_with_its_position() {
-    let text = demo_text().replace("learning_rate: 0.01", "learnig_rate: 0.01");
+    let text = edited("learning_rate: 0.01", "learnig_rate: 0.01");
     let err = error_of(&text).to_string();
     assert!(err.starts_with("configs/edited.ron:"), "{err}");
     assert!(err.contains("learnig_rate"), "{err}");
@@ -39,7 +46,7 @@ fn a_misspelled_field_is_an_error_with_its_position() {
 
 #[test]
 fn a_wrong_type_is_an_error_with_its_position() {
-    let text = demo_text().replace("epochs: 20", "epochs: \"twenty\"");
+    let text = edited("epochs: 28", "epochs: \"twenty\"");
     let err = error_of(&text).to_string();
     let line = text.lines().position(|l| l.contains("twenty")).unwrap() + 1;
     assert!(err.contains(&format!("edited.ron:{line}:")), "{err}");
@@ -47,20 +54,20 @@ fn a_wrong_type_is_an_error_with_its_position() {
 
 #[test]
 fn impossible_values_name_the_field_and_line() {
-    let text = demo_text().replace("Knn(k: 16)", "Knn(k: 0)");
+    let text = edited("Knn(k: 16)", "Knn(k: 0)");
     let err = error_of(&text);
     assert_eq!(err.field(), Some("neighbors.k"));
     let line = text.lines().position(|l| l.contains("Knn(k: 0)")).unwrap() + 1;
     assert!(err.to_string().contains(&format!("edited.ron:{line}:")), "{err}");
 
-    let text = demo_text().replace("learning_rate: 0.01", "learning_rate: -0.01");
+    let text = edited("learning_rate: 0.01", "learning_rate: -0.01");
     let err = error_of(&text);
     assert_eq!(err.field(), Some("training.learning_rate"));
     assert!(err.to_string().contains("-0.01"), "{err}");
 
-    let text = demo_text().replace("batch_size: 2", "batch_size: 0");
+    let text = edited("batch_size: 2", "batch_size: 0");
     assert_eq!(error_of(&text).field(), Some("training.batch_size"));
-    let text = demo_text().replace("kernel_hidden: [16]", "kernel_hidden: []");
+    let text = edited("kernel_hidden: [16]", "kernel_hidden: []");
     assert_eq!(error_of(&text).field(), Some("model.kernel_hidden"));
 }
 

@@ -3,6 +3,7 @@
 
 mod indoor_classes;
 mod off_mesh;
+mod s3dis;
 mod segmentation_batch;
 mod semantic_kitti;
 mod splits;
@@ -10,7 +11,8 @@ mod synthetic_rooms;
 
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
-pub use segmentation_batch::{SegmentationBatch, SegmentationCloud};
+pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
+pub use segmentation_batch::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
 pub use synthetic_rooms::{RoomGenerator, generate_rooms};

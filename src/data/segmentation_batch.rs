@@ -38,6 +38,28 @@ impl SegmentationCloud {
     }
 }
 
+/// The neighbourhood of every cloud, computed once and shared by every layer and epoch.
+/// Errors name the cloud.
+pub fn cloud_neighborhoods(clouds: &[SegmentationCloud], window: NeighborWindow) -> crate::Result<Vec<Neighborhood>> {
+    clouds
+        .iter()
+        .map(|c| c.neighborhood(window).map_err(|e| crate::PccnError::format(&c.name, e.to_string())))
+        .collect()
+}
+
+/// Points per class over `clouds` (labels outside `0..classes`, an ignore label, are left out).
+pub fn label_histogram(clouds: &[SegmentationCloud], classes: usize) -> Vec<u64> {
+    let mut histogram = vec![0u64; classes];
+    for cloud in clouds {
+        for &l in &cloud.labels {
+            if let Some(h) = histogram.get_mut(l as usize) {
+                *h += 1;
+            }
+        }
+    }
+    histogram
+}
+
 /// Several clouds concatenated, as tensors on one device.
 #[derive(Clone, Debug)]
 pub struct SegmentationBatch {

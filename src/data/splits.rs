@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::indoor_classes::INDOOR_CLASSES;
-use super::segmentation_batch::SegmentationCloud;
+use super::segmentation_batch::{SegmentationCloud, label_histogram};
 use super::synthetic_rooms::generate_rooms;
 use crate::config::{DatasetSpec, Experiment};
 use crate::error::{PccnError, Result};
@@ -81,14 +81,7 @@ pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
     let mut out = format!("{}: {} ({} features per point)\n", experiment.path().display(), experiment.spec().name, splits.feature_dim());
     for split in [Split::Train, Split::Val, Split::Test] {
         let clouds = splits.get(split);
-        let mut histogram = vec![0u64; splits.class_names.len()];
-        for c in clouds {
-            for &l in &c.labels {
-                if let Some(h) = histogram.get_mut(l as usize) {
-                    *h += 1;
-                }
-            }
-        }
+        let histogram = label_histogram(clouds, splits.class_names.len());
         let points: usize = clouds.iter().map(|c| c.len()).sum();
         out += &format!("{split:?}: {} clouds, {points} points\n", clouds.len());
         for (name, count) in splits.class_names.iter().zip(&histogram) {

@@ -14,7 +14,7 @@ use super::loss::{class_weights, cross_entropy};
 use super::progress::Progress;
 use super::schedule::learning_rate;
 use crate::config::Experiment;
-use crate::data::{SegmentationBatch, SegmentationCloud, load_segmentation};
+use crate::data::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram, load_segmentation};
 use crate::error::{PccnError, Result};
 use crate::eval::{confusion, predict_segmentation};
 use crate::geometry::Neighborhood;
@@ -75,8 +75,8 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
     std::fs::create_dir_all(&run_dir).map_err(|e| PccnError::io(&run_dir, e))?;
 
     let splits = load_segmentation(experiment)?;
-    let train_neighbors = neighborhoods(&splits.train, experiment)?;
-    let val_neighbors = neighborhoods(&splits.val, experiment)?;
+    let train_neighbors = cloud_neighborhoods(&splits.train, spec.neighbors)?;
+    let val_neighbors = cloud_neighborhoods(&splits.val, spec.neighbors)?;
     let classes = experiment.classes();
 
     let device = spec.device.autodiff_device();
@@ -199,26 +199,6 @@ fn adam(experiment: &Experiment) -> ModuleOptimizer {
         .with_epsilon(t.adam.epsilon)
         .with_weight_decay(decay)
         .init()
-}
-
-/// The neighbourhood of every cloud, computed once and reused by every layer and epoch.
-fn neighborhoods(clouds: &[SegmentationCloud], experiment: &Experiment) -> Result<Vec<Neighborhood>> {
-    clouds
-        .iter()
-        .map(|c| c.neighborhood(experiment.spec().neighbors).map_err(|e| PccnError::format(&c.name, e.to_string())))
-        .collect()
-}
-
-fn label_histogram(clouds: &[SegmentationCloud], classes: usize) -> Vec<u64> {
-    let mut histogram = vec![0u64; classes];
-    for cloud in clouds {
-        for &l in &cloud.labels {
-            if let Some(h) = histogram.get_mut(l as usize) {
-                *h += 1;
-            }
-        }
-    }
-    histogram
 }
 
 /// `0..n` in a random order drawn from `seed` (Fisher-Yates).
