@@ -141,3 +141,53 @@ fn a_cpu_trained_checkpoint_evaluates_the_same_on_every_device() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_command_line_tools_write_what_they_promise() {
+    let dir = temp_dir("cli");
+    let config = tiny_experiment(&dir, 1, 0.01);
+    let train_bin = env!("CARGO_BIN_EXE_pccn-train");
+    let eval_bin = env!("CARGO_BIN_EXE_pccn-eval");
+
+    let dry = Command::new(train_bin).args(["--config", config.to_str().unwrap(), "--dry-run"]).output().unwrap();
+    assert!(dry.status.success());
+    let text = String::from_utf8_lossy(&dry.stdout);
+    assert!(text.contains("Train: 4 clouds, 1536 points") && text.contains("ceiling"), "{text}");
+    assert!(!dir.join("run").exists(), "a dry run writes nothing");
+
+    let bad = dir.join("bad.ron");
+    std::fs::write(&bad, std::fs::read_to_string(&config).unwrap().replace("Knn(k: 8)", "Knn(k: 0)")).unwrap();
+    let failed = Command::new(train_bin).args(["--config", bad.to_str().unwrap()]).output().unwrap();
+    assert!(!failed.status.success());
+    let message = String::from_utf8_lossy(&failed.stderr);
+    assert!(message.contains("bad.ron:") && message.contains("neighbors.k"), "{message}");
+
+    assert!(Command::new(train_bin).args(["--config", config.to_str().unwrap(), "--quiet"]).status().unwrap().success());
+    let json = dir.join("eval.json");
+    let predictions = dir.join("predictions");
+    let out = Command::new(eval_bin)
+        .args(["--checkpoint", dir.join("run").to_str().unwrap(), "--json", json.to_str().unwrap()])
+        .args(["--save-predictions", predictions.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("mIoU") && table.contains("absent"), "{table}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert!(report["metrics"]["miou"].as_f64().is_some());
+    assert_eq!(report["metrics"]["classes"].as_array().unwrap().len(), 13);
+
+    let mut files: Vec<String> =
+        std::fs::read_dir(&predictions).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    files.sort();
+    assert_eq!(files.len(), 2 * 5, "two test clouds, five files each: {files:?}");
+    let ply = files.iter().find(|f| f.ends_with(".pred.ply")).unwrap();
+    let bytes = std::fs::read(predictions.join(ply)).unwrap();
+    let header_end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = String::from_utf8_lossy(&bytes[..header_end]);
+    assert!(header.contains("element vertex 384") && header.contains("format binary_little_endian"), "{header}");
+    assert_eq!(bytes.len() - header_end, 384 * 15);
+    let labels = pccn::io::read_npy(&predictions.join(ply.replace(".pred.ply", ".labels.npy"))).unwrap();
+    assert_eq!(labels.shape, vec![384]);
+    std::fs::remove_dir_all(&dir).ok();
+}

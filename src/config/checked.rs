@@ -78,11 +78,11 @@ impl Experiment {
     }
 }
 
-/// Classes of a dataset (S3DIS's 13 for the indoor sets).
+/// Classes of a dataset (S3DIS's 13 for the indoor sets, the SemanticKITTI benchmark's 19).
 pub(crate) fn dataset_classes(dataset: &DatasetSpec) -> usize {
     match dataset {
         DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } => 13,
-        DatasetSpec::SemanticKitti { .. } => 20,
+        DatasetSpec::SemanticKitti { .. } => 19,
         DatasetSpec::ModelNet40 { .. } => 40,
         DatasetSpec::SceneFlow { .. } => 0,
     }

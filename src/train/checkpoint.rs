@@ -178,11 +178,17 @@ impl CheckpointStore {
         write_synced(&tmp.join(OPTIMIZER_FILE), &optim_bytes)?;
         write_synced(&tmp.join(STATE_FILE), serde_json::to_string_pretty(state).expect("state serialises").as_bytes())?;
 
+        // Re-training an epoch that already has a checkpoint (resuming from an older one):
+        // move the old one aside first, so that a whole checkpoint exists at every moment.
+        let old = root.join(format!(".tmp-old-{name}-{}", std::process::id()));
         if final_dir.exists() {
-            std::fs::remove_dir_all(&final_dir).map_err(|e| io(&final_dir, e))?;
+            std::fs::rename(&final_dir, &old).map_err(|e| io(&final_dir, e))?;
         }
         std::fs::rename(&tmp, &final_dir).map_err(|e| io(&final_dir, e))?;
         sync_dir(&root);
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
+        }
 
         if let Some(best) = &state.best {
             let text = serde_json::to_string_pretty(best).expect("best serialises");
