@@ -2,16 +2,20 @@
 //! indoor rooms of the embedded demo, and readers of the real datasets' files.
 
 mod indoor_classes;
+mod kitti_poses;
 mod off_mesh;
 mod s3dis;
+mod scene_flow;
 mod segmentation_batch;
 mod semantic_kitti;
 mod splits;
 mod synthetic_rooms;
 
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
+pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
+pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
 pub use segmentation_batch::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
