@@ -86,3 +86,68 @@ fn static_flow_from_poses_lands_frame_0_on_frame_1() {
     let forward = (0..3).map(|a| motion.translation[a].powi(2)).sum::<f64>().sqrt();
     assert!((0.7..1.0).contains(&forward), "ego motion {forward} m");
 }
+
+#[test]
+fn tracking_flow_moves_static_points_with_the_ego_motion_and_objects_with_their_own() {
+    use pccn::data::{ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};
+    let Some(root) = common::shared_data("kitti_tracking/training") else { return };
+    let calib = read_tracking_calib(&root.join("calib/0001.txt")).unwrap();
+    let poses = read_oxts_poses(&root.join("oxts/0001.txt")).unwrap();
+    assert_eq!(poses.len(), 447);
+    let tracklets = read_tracklets(&root.join("label_02/0001.txt")).unwrap();
+    assert!(tracklets.iter().all(|t| t.kind != "DontCare"));
+    let ego = ego_motion(&calib, &poses, 0, 1);
+    let forward = (0..3).map(|a| ego.translation[a].powi(2)).sum::<f64>().sqrt();
+    // oxts reports about 10.7 m/s forward; frames are 0.1 s apart.
+    assert!((0.9..1.2).contains(&forward), "ego motion {forward} m");
+
+    let xyz = |frame: &str| -> Vec<f32> {
+        read_velodyne_bin(&root.join(format!("velodyne/0001/{frame}.bin"))).unwrap().chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    };
+    let (frame0, frame1) = (xyz("000000"), xyz("000001"));
+    assert_eq!((frame0.len() / 3, frame1.len() / 3), (122_320, 120_867));
+    let (flow, owner) = tracking_flow(&frame0, 3, &calib, &poses, &tracklets, 0, 1, 0.1);
+    let ego_flow = static_flow(&frame0, 3, &ego);
+    let on_objects: Vec<usize> = (0..owner.len()).filter(|&i| owner[i] >= 0).collect();
+    assert!(on_objects.len() > 500, "only {} points fell in tracked boxes", on_objects.len());
+
+    let warp = |f: &[f32]| -> Vec<f32> { frame0.iter().zip(f).map(|(x, d)| x + d).collect() };
+    let (full, ego_only) = (warp(&flow), warp(&ego_flow));
+    let pick = |cloud: &[f32]| -> Vec<f32> { on_objects.iter().flat_map(|&i| cloud[i * 3..i * 3 + 3].to_vec()).collect() };
+    let stats = |cloud: &[f32]| (quantile_nearest_distance(cloud, &frame1, 0.5), quantile_nearest_distance(cloud, &frame1, 0.9));
+    let (before, after, ego_after) = (stats(&frame0), stats(&full), stats(&ego_only));
+    let (objects_before, objects_ego, objects_full) = (stats(&pick(&frame0)), stats(&pick(&ego_only)), stats(&pick(&full)));
+    eprintln!(
+        "KITTI tracking 0001, frame 0 -> 1, nearest-neighbour distance to frame 1 (median / 90th percentile): \
+         all points unwarped {:.4} / {:.4} m, ego-motion only {:.4} / {:.4} m, ego + objects {:.4} / {:.4} m; \
+         the {} points in tracked boxes: unwarped {:.4} / {:.4} m, ego-motion only {:.4} / {:.4} m, with their object motion {:.4} / {:.4} m",
+        before.0, before.1, ego_after.0, ego_after.1, after.0, after.1, on_objects.len(),
+        objects_before.0, objects_before.1, objects_ego.0, objects_ego.1, objects_full.0, objects_full.1
+    );
+    assert!(after.1 < 0.6 * before.1, "{before:?} -> {after:?}");
+    assert!(objects_full.0 < objects_ego.0 && objects_full.1 < objects_ego.1, "objects: ego {objects_ego:?}, full {objects_full:?}");
+}
+
+#[test]
+fn broken_tracking_files_name_the_file_and_line() {
+    use pccn::data::{read_oxts_poses, read_tracking_calib, read_tracklets};
+    let dir = common::temp_dir("tracking");
+    let calib = dir.join("calib.txt");
+    std::fs::write(&calib, "R_rect 1 0 0 0 1 0 0 0 1\nTr_velo_cam 1 0 0 0 0 1 0 0 0 0 1 0\n").unwrap();
+    let err = read_tracking_calib(&calib).unwrap_err().to_string();
+    assert!(err.contains("calib.txt") && err.contains("Tr_imu_velo"), "{err}");
+    std::fs::write(&calib, "R_rect 1 0 0 0 1 0 0 0 1\nTr_velo_cam 1 0 0 0 0 1 0 0 0 0 1\nTr_imu_velo 1 0 0 0 0 1 0 0 0 0 1 0\n").unwrap();
+    let err = read_tracking_calib(&calib).unwrap_err().to_string();
+    assert!(err.contains("line 2") && err.contains("12 numbers"), "{err}");
+
+    let oxts = dir.join("oxts.txt");
+    std::fs::write(&oxts, "49.0 8.4 114.4 0.07 0.001 -0.27\n49.0 8.4 11x 0.07 0.001 -0.27\n").unwrap();
+    let err = read_oxts_poses(&oxts).unwrap_err().to_string();
+    assert!(err.contains("oxts.txt") && err.contains("line 2") && err.contains("11x"), "{err}");
+
+    let labels = dir.join("labels.txt");
+    std::fs::write(&labels, "0 1 Car 0 0 -1.9 776 167 1241 374 1.5 1.8\n").unwrap();
+    let err = read_tracklets(&labels).unwrap_err().to_string();
+    assert!(err.contains("labels.txt") && err.contains("line 1") && err.contains("17 fields"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -3,6 +3,7 @@
 
 mod indoor_classes;
 mod kitti_poses;
+mod kitti_tracking;
 mod off_mesh;
 mod s3dis;
 mod scene_flow;
@@ -13,6 +14,7 @@ mod synthetic_rooms;
 
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
+pub use kitti_tracking::{TrackingCalib, Tracklet, ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
 pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
