@@ -112,3 +112,32 @@ fn a_missing_file_names_it() {
     let err = Experiment::load(Path::new("configs/none.ron"), &Overrides::default()).unwrap_err();
     assert!(err.to_string().starts_with("configs/none.ron:"), "{err}");
 }
+
+#[test]
+fn a_driving_experiment_picks_its_class_map() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/semantic_kitti");
+    if !root.exists() {
+        eprintln!("NOTICE: {} is absent; skipping this test", root.display());
+        return;
+    }
+    let text = |map: &str, weights: usize| {
+        format!(
+            r#"Experiment(
+    name: "driving",
+    dataset: SemanticKitti(root: "{}"{map}),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.001, class_weights: Given([{}])),
+    neighbors: Knn(k: 8),
+)"#,
+            root.display(),
+            vec!["1.0"; weights].join(", ")
+        )
+    };
+    let paper = Experiment::from_source(Path::new("d.ron"), &text(", class_map: Paper7", 7), &Overrides::default()).unwrap();
+    assert_eq!(paper.classes(), 7);
+    let benchmark = Experiment::from_source(Path::new("d.ron"), &text("", 19), &Overrides::default()).unwrap();
+    assert_eq!(benchmark.classes(), 19);
+    let err = Experiment::from_source(Path::new("d.ron"), &text(", class_map: Paper7", 19), &Overrides::default()).unwrap_err();
+    assert_eq!(err.field(), Some("training.class_weights"));
+    assert!(err.to_string().contains("19 weights") && err.to_string().contains("7 classes"), "{err}");
+}

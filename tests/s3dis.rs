@@ -55,3 +55,48 @@ fn a_corrupted_line_is_an_error_or_skipped_and_counted() {
     assert!(err.contains("piano_1.txt"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_binary_cache_is_used_and_invalidated_when_the_source_changes() {
+    use pccn::data::{CacheOutcome, read_s3dis_room_cached};
+    let dir = common::temp_dir("s3dis-cache");
+    let room_dir = dir.join("Area_2/office_1");
+    std::fs::create_dir_all(room_dir.join("Annotations")).unwrap();
+    std::fs::write(room_dir.join("Annotations/table_1.txt"), "1 2 3 255 0 0\n4 5 6 0 255 0\n").unwrap();
+    let cache = dir.join("cache");
+    let (first, outcome) = read_s3dis_room_cached(&room_dir, &cache, false).unwrap();
+    assert_eq!(outcome, CacheOutcome::Parsed);
+    assert!(cache.join("Area_2/office_1.bin").is_file());
+    let (second, outcome) = read_s3dis_room_cached(&room_dir, &cache, false).unwrap();
+    assert_eq!(outcome, CacheOutcome::Hit);
+    assert_eq!(first, second);
+
+    // A new annotation file changes the fingerprint.
+    std::fs::write(room_dir.join("Annotations/chair_1.txt"), "7 8 9 0 0 255\n").unwrap();
+    let (third, outcome) = read_s3dis_room_cached(&room_dir, &cache, false).unwrap();
+    assert_eq!(outcome, CacheOutcome::Parsed);
+    assert_eq!(third.labels.len(), 3);
+
+    // A damaged cache file is an error naming it.
+    let file = cache.join("Area_2/office_1.bin");
+    let mut bytes = std::fs::read(&file).unwrap();
+    bytes.truncate(bytes.len() - 4);
+    std::fs::write(&file, bytes).unwrap();
+    let err = read_s3dis_room_cached(&room_dir, &cache, false).unwrap_err().to_string();
+    assert!(err.contains("office_1.bin") && err.contains("truncated"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_real_room_round_trips_through_the_cache() {
+    use pccn::data::{CacheOutcome, read_s3dis_room_cached};
+    let Some(root) = common::shared_data("s3dis") else { return };
+    let cache = common::temp_dir("s3dis-real-cache");
+    let room = root.join("Area_1/hallway_1");
+    let (parsed, first) = read_s3dis_room_cached(&room, &cache, false).unwrap();
+    let (cached, second) = read_s3dis_room_cached(&room, &cache, false).unwrap();
+    assert_eq!((first, second), (CacheOutcome::Parsed, CacheOutcome::Hit));
+    assert_eq!(parsed, cached);
+    assert_eq!(cached.labels.len(), 69_370);
+    std::fs::remove_dir_all(&cache).ok();
+}

@@ -82,7 +82,7 @@ impl Experiment {
 pub(crate) fn dataset_classes(dataset: &DatasetSpec) -> usize {
     match dataset {
         DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } => 13,
-        DatasetSpec::SemanticKitti { .. } => 19,
+        DatasetSpec::SemanticKitti { class_map, .. } => class_map.class_map().names.len(),
         DatasetSpec::ModelNet40 { .. } => 40,
         DatasetSpec::SceneFlow { .. } => 0,
     }
@@ -108,7 +108,7 @@ fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &Checker) 
                 ));
             }
             DatasetSpec::S3dis { root, .. }
-            | DatasetSpec::SemanticKitti { root }
+            | DatasetSpec::SemanticKitti { root, .. }
             | DatasetSpec::ModelNet40 { root }
             | DatasetSpec::SceneFlow { root } => *root = data_root.clone(),
         }
@@ -249,7 +249,7 @@ impl Checker<'_> {
                     "the S3DIS site (Stanford 2D-3D-Semantics), file Stanford3dDataset_v1.2_Aligned_Version.zip",
                 )
             }
-            DatasetSpec::SemanticKitti { root } => self.data_folder(
+            DatasetSpec::SemanticKitti { root, .. } => self.data_folder(
                 root,
                 |r| r.join("sequences").is_dir(),
                 "sequences/NN/velodyne/*.bin and sequences/NN/labels/*.label",

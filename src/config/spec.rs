@@ -64,6 +64,9 @@ pub enum DatasetSpec {
     SemanticKitti {
         /// The folder holding `sequences`.
         root: PathBuf,
+        /// How raw label ids become training classes.
+        #[serde(default)]
+        class_map: DrivingClassMap,
     },
     /// ModelNet40 (or ModelNet10) meshes, `<class>/{train,test}/*.off`.
     ModelNet40 {
@@ -75,6 +78,26 @@ pub enum DatasetSpec {
         /// The folder holding one subfolder per pair.
         root: PathBuf,
     },
+}
+
+/// The class maps shipped for driving scenes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum DrivingClassMap {
+    /// The 19 classes of the SemanticKITTI benchmark, with its ignore label.
+    #[default]
+    SemanticKitti19,
+    /// The paper's 7 classes: vehicle, bicyclist, pedestrian, motorcycle, animal, background, road.
+    Paper7,
+}
+
+impl DrivingClassMap {
+    /// The raw-id map.
+    pub fn class_map(self) -> crate::data::ClassMap {
+        match self {
+            DrivingClassMap::SemanticKitti19 => crate::data::ClassMap::semantic_kitti_19(),
+            DrivingClassMap::Paper7 => crate::data::ClassMap::paper_7(),
+        }
+    }
 }
 
 fn default_test_area() -> u8 {

@@ -79,7 +79,8 @@ pub fn read_s3dis_room(room: &Path, skip_bad_lines: bool) -> Result<S3disRoom> {
     Ok(out)
 }
 
-fn room_name(room: &Path) -> String {
+/// `Area_N/<room>` of a room folder.
+pub(crate) fn room_name(room: &Path) -> String {
     let parts: Vec<String> = room.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
     parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
