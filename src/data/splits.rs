@@ -3,7 +3,13 @@
 use serde::{Deserialize, Serialize};
 
 use super::indoor_classes::INDOOR_CLASSES;
+use std::path::{Path, PathBuf};
+
+use super::off_mesh::read_off;
+use super::s3dis::read_s3dis_room;
+use super::scene_flow::{FLOW_DEPTH_LIMIT, read_flow_pair};
 use super::segmentation_batch::{SegmentationCloud, label_histogram};
+use super::semantic_kitti::{ClassMap, read_scan};
 use super::synthetic_rooms::generate_rooms;
 use crate::config::{DatasetSpec, Experiment};
 use crate::error::{PccnError, Result};
@@ -75,18 +81,124 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
     }
 }
 
-/// What an experiment would load: clouds, points and the class histogram per split.
+/// What an experiment would load: clouds, points and the class histogram per split. Reads
+/// every file of a real dataset, so the first unreadable one is reported (as an error).
 pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
-    let splits = load_segmentation(experiment)?;
-    let mut out = format!("{}: {} ({} features per point)\n", experiment.path().display(), experiment.spec().name, splits.feature_dim());
+    let header = format!("{}: {}\n", experiment.path().display(), experiment.spec().name);
+    let body = match &experiment.spec().dataset {
+        DatasetSpec::SyntheticRooms { .. } => describe_segmentation(&load_segmentation(experiment)?),
+        DatasetSpec::SemanticKitti { root, class_map } => describe_semantic_kitti(root, &class_map.class_map())?,
+        DatasetSpec::S3dis { root, test_area } => describe_s3dis(root, *test_area)?,
+        DatasetSpec::ModelNet40 { root } => describe_modelnet(root)?,
+        DatasetSpec::SceneFlow { root } => describe_scene_flow(root)?,
+    };
+    Ok(header + &body)
+}
+
+fn describe_segmentation(splits: &SegmentationSplits) -> String {
+    let mut out = format!("{} features per point\n", splits.feature_dim());
     for split in [Split::Train, Split::Val, Split::Test] {
         let clouds = splits.get(split);
         let histogram = label_histogram(clouds, splits.class_names.len());
         let points: usize = clouds.iter().map(|c| c.len()).sum();
         out += &format!("{split:?}: {} clouds, {points} points\n", clouds.len());
-        for (name, count) in splits.class_names.iter().zip(&histogram) {
-            out += &format!("  {name:<10} {count}\n");
+        out += &histogram_lines(&splits.class_names, &histogram, None);
+    }
+    out
+}
+
+fn histogram_lines(names: &[&str], counts: &[u64], ignored: Option<u64>) -> String {
+    let mut out: String = names.iter().zip(counts).map(|(name, count)| format!("  {name:<14} {count}\n")).collect();
+    if let Some(ignored) = ignored {
+        out += &format!("  {:<14} {ignored}\n", "(ignored)");
+    }
+    out
+}
+
+/// Sorted entries of a folder (folders or files), erroring with the folder's name.
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| PccnError::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    entries.sort();
+    Ok(entries)
+}
+
+fn describe_semantic_kitti(root: &Path, map: &ClassMap) -> Result<String> {
+    let mut out = String::new();
+    for sequence in sorted_entries(&root.join("sequences"))?.into_iter().filter(|p| p.is_dir()) {
+        let (mut clouds, mut points, mut ignored) = (0usize, 0usize, 0u64);
+        let mut histogram = vec![0u64; map.names.len()];
+        let velodyne = sequence.join("velodyne");
+        for scan in sorted_entries(&velodyne)?.into_iter().filter(|p| p.extension().is_some_and(|e| e == "bin")) {
+            let label = sequence.join("labels").join(scan.with_extension("label").file_name().expect("a file name"));
+            let scan = read_scan(&scan, label.is_file().then_some(label.as_path()))?;
+            clouds += 1;
+            points += scan.len();
+            for class in map.apply(scan.semantic.as_deref().unwrap_or(&[])) {
+                match histogram.get_mut(class as usize) {
+                    Some(h) => *h += 1,
+                    None => ignored += 1,
+                }
+            }
         }
+        let name = sequence.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        out += &format!("sequence {name}: {clouds} scans, {points} points\n");
+        out += &histogram_lines(&map.names, &histogram, Some(ignored));
     }
     Ok(out)
+}
+
+fn describe_s3dis(root: &Path, test_area: u8) -> Result<String> {
+    let mut out = String::new();
+    let names: Vec<&str> = INDOOR_CLASSES.iter().map(|c| c.name).collect();
+    for area in sorted_entries(root)?.into_iter().filter(|p| p.is_dir() && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("Area_"))) {
+        let mut histogram = vec![0u64; names.len()];
+        let (mut rooms, mut skipped) = (0usize, 0usize);
+        for room in sorted_entries(&area)?.into_iter().filter(|p| p.join("Annotations").is_dir()) {
+            let parsed = read_s3dis_room(&room, false)?;
+            rooms += 1;
+            skipped += parsed.skipped.len();
+            for &l in &parsed.labels {
+                histogram[l as usize] += 1;
+            }
+        }
+        let area_name = area.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let role = if area_name == format!("Area_{test_area}") { "test" } else { "train" };
+        let points: u64 = histogram.iter().sum();
+        out += &format!("{area_name} ({role}): {rooms} rooms, {points} points, {skipped} lines skipped\n");
+        out += &histogram_lines(&names, &histogram, None);
+    }
+    Ok(out)
+}
+
+fn describe_modelnet(root: &Path) -> Result<String> {
+    let mut out = String::new();
+    for class in sorted_entries(root)?.into_iter().filter(|p| p.is_dir()) {
+        let mut counts = Vec::new();
+        for split in ["train", "test"] {
+            let dir = class.join(split);
+            let mut meshes = 0;
+            if dir.is_dir() {
+                for file in sorted_entries(&dir)?.into_iter().filter(|p| p.extension().is_some_and(|e| e == "off")) {
+                    read_off(&file)?;
+                    meshes += 1;
+                }
+            }
+            counts.push(meshes);
+        }
+        let name = class.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        out += &format!("  {name:<14} train {:>5}  test {:>5}\n", counts[0], counts[1]);
+    }
+    Ok(out)
+}
+
+fn describe_scene_flow(root: &Path) -> Result<String> {
+    let (mut pairs, mut points) = (0usize, 0usize);
+    for dir in sorted_entries(root)?.into_iter().filter(|p| p.join("pc1.npy").is_file()) {
+        points += read_flow_pair(&dir)?.len();
+        pairs += 1;
+    }
+    Ok(format!("{pairs} pairs, {points} points within {FLOW_DEPTH_LIMIT} m\n"))
 }

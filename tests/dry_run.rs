@@ -1,0 +1,68 @@
+//! `pccn-train --dry-run` on every real sample dataset: what it would load, and the first
+//! problem found (a non-zero exit naming the file).
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use pccn::config::{Experiment, Overrides};
+use pccn::data::describe_dataset;
+
+fn experiment(dataset: &str) -> Experiment {
+    let text = format!(
+        r#"Experiment(
+    name: "dry",
+    dataset: {dataset},
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.001),
+    neighbors: Knn(k: 8),
+)"#
+    );
+    Experiment::from_source(Path::new("dry.ron"), &text, &Overrides::default()).unwrap()
+}
+
+#[test]
+fn describes_every_sample_dataset() {
+    let Some(root) = common::shared_data("") else { return };
+    let root = root.display();
+    let kitti = describe_dataset(&experiment(&format!(r#"SemanticKitti(root: "{root}/semantic_kitti", class_map: Paper7)"#))).unwrap();
+    assert!(kitti.contains("sequence 00: 3 scans, 373751 points"), "{kitti}");
+    assert!(kitti.contains("animal         0"), "{kitti}");
+    let s3dis = describe_dataset(&experiment(&format!(r#"S3dis(root: "{root}/s3dis", test_area: 5)"#))).unwrap();
+    assert!(s3dis.contains("Area_1 (train): 1 rooms, 69370 points") && s3dis.contains("Area_5 (test): 1 rooms, 246417 points"), "{s3dis}");
+    let modelnet = describe_dataset(&experiment(&format!(r#"ModelNet40(root: "{root}/modelnet/ModelNet40")"#))).unwrap();
+    assert!(modelnet.contains("desk           train     1  test     1"), "{modelnet}");
+    let flow = describe_dataset(&experiment(&format!(r#"SceneFlow(root: "{root}/flyingthings3d_hpl/train")"#))).unwrap();
+    assert!(flow.contains("4 pairs, 342378 points"), "{flow}");
+}
+
+#[test]
+fn the_first_problem_fails_the_dry_run_naming_the_file() {
+    let dir = common::temp_dir("dry");
+    let seq = dir.join("sequences/00");
+    std::fs::create_dir_all(seq.join("velodyne")).unwrap();
+    std::fs::create_dir_all(seq.join("labels")).unwrap();
+    std::fs::write(seq.join("velodyne/000000.bin"), vec![0u8; 32]).unwrap();
+    std::fs::write(seq.join("labels/000000.label"), vec![0u8; 4]).unwrap();
+    let config = dir.join("driving.ron");
+    std::fs::write(
+        &config,
+        format!(
+            r#"Experiment(
+    name: "driving",
+    dataset: SemanticKitti(root: "{}"),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.001),
+    neighbors: Knn(k: 8),
+)"#,
+            dir.display()
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_pccn-train")).args(["--config", config.to_str().unwrap(), "--dry-run"]).output().unwrap();
+    assert!(!out.status.success());
+    let message = String::from_utf8_lossy(&out.stderr);
+    assert!(message.contains("000000.label") && message.contains("1 labels") && message.contains("2 points"), "{message}");
+    std::fs::remove_dir_all(&dir).ok();
+}
