@@ -191,3 +191,31 @@ fn the_command_line_tools_write_what_they_promise() {
     assert_eq!(labels.shape, vec![384]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn an_augmented_run_resumes_exactly_too() {
+    let dir = temp_dir("augment");
+    let config = tiny_experiment(&dir, 2, 0.01);
+    let text = std::fs::read_to_string(&config).unwrap().replace(
+        "neighbors: Knn(k: 8),",
+        "neighbors: Knn(k: 8),\n    augmentation: (rotate_up: true, scale: (0.9, 1.1), jitter: 0.005, dropout: 0.1),",
+    );
+    std::fs::write(&config, text).unwrap();
+    let straight = train(&experiment(&config, None, Some(&dir.join("a"))), &quiet()).unwrap();
+    train(&experiment(&config, Some(1), Some(&dir.join("b"))), &quiet()).unwrap();
+    let resumed =
+        train(&experiment(&config, None, Some(&dir.join("b"))), &TrainOptions { resume: Some(None), quiet: true }).unwrap();
+    for (a, b) in straight.history.iter().zip(&resumed.history) {
+        assert!((a.train_loss - b.train_loss).abs() <= 1e-6 * a.train_loss.abs().max(1.0), "epoch {}", a.epoch);
+    }
+    // Augmentation changes training, not evaluation: the unaugmented run differs in its losses.
+    let plain_dir = dir.join("plain");
+    std::fs::create_dir_all(&plain_dir).unwrap();
+    let plain = train(&experiment(&tiny_experiment(&plain_dir, 2, 0.01), None, Some(&dir.join("c"))), &quiet()).unwrap();
+    assert_ne!(plain.history[1].train_loss, straight.history[1].train_loss);
+    let text = std::fs::read_to_string(&config).unwrap().replace("dropout: 0.1", "dropout: 1.5");
+    std::fs::write(&config, text).unwrap();
+    let err = Experiment::load(&config, &Overrides::default()).unwrap_err();
+    assert_eq!(err.field(), Some("augmentation.dropout"));
+    std::fs::remove_dir_all(&dir).ok();
+}

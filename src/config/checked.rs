@@ -142,6 +142,9 @@ impl Checker<'_> {
         )?;
         self.validate_training(spec)?;
         self.validate_neighbors(&spec.neighbors)?;
+        if let Some((field, message)) = spec.augmentation.problem() {
+            return Err(self.invalid(&["augmentation", field], &format!("augmentation.{field}"), message));
+        }
         self.validate_model(&spec.model)?;
         self.validate_dataset(&spec.dataset)
     }

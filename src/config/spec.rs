@@ -22,6 +22,9 @@ pub struct ExperimentFile {
     pub training: TrainingSpec,
     /// The support domain of every continuous convolution.
     pub neighbors: NeighborWindow,
+    /// Training-time augmentation (none by default; never applied for evaluation).
+    #[serde(default)]
+    pub augmentation: crate::data::AugmentationSpec,
     /// The device to train on.
     #[serde(default = "default_device")]
     pub device: DeviceChoice,

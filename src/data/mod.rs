@@ -1,6 +1,7 @@
 //! Point clouds for training and evaluation: labelled clouds, batches of them, the generated
 //! indoor rooms of the embedded demo, and readers of the real datasets' files.
 
+mod augmentation;
 mod indoor_classes;
 mod kitti_poses;
 mod kitti_tracking;
@@ -13,6 +14,7 @@ mod semantic_kitti;
 mod splits;
 mod synthetic_rooms;
 
+pub use augmentation::{AugmentationSpec, augment};
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
 pub use kitti_tracking::{TrackingCalib, Tracklet, ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};

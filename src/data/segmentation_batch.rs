@@ -16,6 +16,9 @@ pub struct SegmentationCloud {
     pub features: Vec<f32>,
     /// Features per point.
     pub feature_dim: usize,
+    /// When the first three features are the position minus this origin, augmentation moves
+    /// them with the positions.
+    pub xyz_feature_origin: Option<[f32; 3]>,
     /// Class per point `[n]`.
     pub labels: Vec<u32>,
 }

@@ -105,7 +105,14 @@ impl RoomGenerator {
             features.extend([xyz[0] - cx, xyz[1] - cy, xyz[2], rgb[0], rgb[1], rgb[2]]);
             labels.push(p.class as u32);
         }
-        SegmentationCloud { name: format!("room_s{seed}_{index:04}"), positions, features, feature_dim: ROOM_FEATURES, labels }
+        SegmentationCloud {
+            name: format!("room_s{seed}_{index:04}"),
+            positions,
+            features,
+            feature_dim: ROOM_FEATURES,
+            xyz_feature_origin: Some([cx, cy, 0.0]),
+            labels,
+        }
     }
 }
 

@@ -14,7 +14,7 @@ use super::loss::{class_weights, cross_entropy};
 use super::progress::Progress;
 use super::schedule::learning_rate;
 use crate::config::Experiment;
-use crate::data::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram, load_segmentation};
+use crate::data::{SegmentationBatch, SegmentationCloud, augment, cloud_neighborhoods, label_histogram, load_segmentation};
 use crate::error::{PccnError, Result};
 use crate::eval::{confusion, predict_segmentation};
 use crate::geometry::Neighborhood;
@@ -130,9 +130,21 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
         progress.start_epoch(batches.len());
         let (mut loss_sum, mut points) = (0.0f64, 0usize);
         for (b, batch_indices) in batches.iter().enumerate() {
-            let pairs: Vec<(&SegmentationCloud, &Neighborhood)> =
-                batch_indices.iter().map(|&i| (&splits.train[i], &train_neighbors[i])).collect();
-            let batch = SegmentationBatch::new(&pairs, &device);
+            let batch = if spec.augmentation.is_identity() {
+                let pairs: Vec<(&SegmentationCloud, &Neighborhood)> =
+                    batch_indices.iter().map(|&i| (&splits.train[i], &train_neighbors[i])).collect();
+                SegmentationBatch::new(&pairs, &device)
+            } else {
+                // A fresh augmentation of every cloud, drawn from (seed, epoch, cloud), and its
+                // neighbourhood: the positions moved.
+                let clouds: Vec<SegmentationCloud> = batch_indices
+                    .iter()
+                    .map(|&i| augment(&splits.train[i], &spec.augmentation, augmentation_seed(t.seed, epoch, i)))
+                    .collect();
+                let neighbors = cloud_neighborhoods(&clouds, spec.neighbors)?;
+                let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = clouds.iter().zip(&neighbors).collect();
+                SegmentationBatch::new(&pairs, &device)
+            };
             let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
             let loss = cross_entropy(logits, batch.labels, weights.clone());
             let value: f32 = loss.clone().into_scalar();
@@ -199,6 +211,11 @@ fn adam(experiment: &Experiment) -> ModuleOptimizer {
         .with_epsilon(t.adam.epsilon)
         .with_weight_decay(decay)
         .init()
+}
+
+/// The seed of cloud `cloud`'s augmentation in epoch `epoch`.
+fn augmentation_seed(seed: u64, epoch: usize, cloud: usize) -> u64 {
+    data_order_seed(seed, epoch) ^ (cloud as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// `0..n` in a random order drawn from `seed` (Fisher-Yates).
