@@ -32,13 +32,28 @@ pub fn predict_segmentation(
     predictions
 }
 
-/// The confusion matrix of `predictions` against the clouds' labels.
+/// The confusion matrix of `predictions` against the clouds' labels; for a subsampled cloud,
+/// against every original point (see [`full_predictions`]).
 pub fn confusion(clouds: &[SegmentationCloud], predictions: &[Vec<u32>], classes: usize) -> ConfusionMatrix {
     let mut matrix = ConfusionMatrix::new(classes);
     for (cloud, predicted) in clouds.iter().zip(predictions) {
-        matrix.add_all(&cloud.labels, predicted);
+        match &cloud.full {
+            Some(full) => matrix.add_all(&full.labels, &full_predictions(cloud, predicted)),
+            None => matrix.add_all(&cloud.labels, predicted),
+        }
     }
     matrix
+}
+
+/// Predictions for every original point of a subsampled cloud: each takes the prediction of its
+/// nearest sampled point. For a cloud that is not a sample, the predictions themselves.
+pub fn full_predictions(cloud: &SegmentationCloud, predicted: &[u32]) -> Vec<u32> {
+    let Some(full) = &cloud.full else { return predicted.to_vec() };
+    let support = crate::geometry::CloudBatch::single(cloud.positions.clone(), 3);
+    let queries = crate::geometry::CloudBatch::single(full.positions.clone(), 3);
+    let nearest = crate::geometry::search_neighbors(&support, &queries, crate::geometry::NeighborWindow::Knn { k: 1 })
+        .expect("validated clouds");
+    nearest.indices.iter().map(|&j| predicted[j as usize]).collect()
 }
 
 /// Writes, per cloud, `<name>.pred.npy` and `<name>.labels.npy` (int64 `[n]`) and three
@@ -47,18 +62,24 @@ pub fn confusion(clouds: &[SegmentationCloud], predictions: &[Vec<u32>], classes
 pub fn save_predictions(dir: &Path, clouds: &[SegmentationCloud], predictions: &[Vec<u32>]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
     let colour = |c: u32| INDOOR_CLASSES.get(c as usize).map_or([255, 255, 255], |k| k.colour);
-    for (cloud, predicted) in clouds.iter().zip(predictions) {
-        let n = cloud.len();
+    for (cloud, sampled) in clouds.iter().zip(predictions) {
+        // A subsampled cloud is written with every original point.
+        let (positions, labels) = match &cloud.full {
+            Some(full) => (&full.positions, &full.labels),
+            None => (&cloud.positions, &cloud.labels),
+        };
+        let predicted = &full_predictions(cloud, sampled);
+        let n = labels.len();
         let as_i64 = |v: &[u32]| v.iter().map(|&x| x as i64).collect::<Vec<_>>();
         write_npy_i64(&dir.join(format!("{}.pred.npy", cloud.name)), &[n], &as_i64(predicted))?;
-        write_npy_i64(&dir.join(format!("{}.labels.npy", cloud.name)), &[n], &as_i64(&cloud.labels))?;
-        let gt: Vec<[u8; 3]> = cloud.labels.iter().map(|&c| colour(c)).collect();
+        write_npy_i64(&dir.join(format!("{}.labels.npy", cloud.name)), &[n], &as_i64(labels))?;
+        let gt: Vec<[u8; 3]> = labels.iter().map(|&c| colour(c)).collect();
         let pred: Vec<[u8; 3]> = predicted.iter().map(|&c| colour(c)).collect();
         let errors: Vec<[u8; 3]> =
-            cloud.labels.iter().zip(predicted).map(|(t, p)| if t == p { [40, 200, 40] } else { [230, 30, 30] }).collect();
-        write_ply(&dir.join(format!("{}.gt.ply", cloud.name)), &cloud.positions, &gt)?;
-        write_ply(&dir.join(format!("{}.pred.ply", cloud.name)), &cloud.positions, &pred)?;
-        write_ply(&dir.join(format!("{}.errors.ply", cloud.name)), &cloud.positions, &errors)?;
+            labels.iter().zip(predicted).map(|(t, p)| if t == p { [40, 200, 40] } else { [230, 30, 30] }).collect();
+        write_ply(&dir.join(format!("{}.gt.ply", cloud.name)), positions, &gt)?;
+        write_ply(&dir.join(format!("{}.pred.ply", cloud.name)), positions, &pred)?;
+        write_ply(&dir.join(format!("{}.errors.ply", cloud.name)), positions, &errors)?;
     }
     Ok(())
 }

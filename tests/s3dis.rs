@@ -100,3 +100,39 @@ fn the_real_room_round_trips_through_the_cache() {
     assert_eq!(cached.labels.len(), 69_370);
     std::fs::remove_dir_all(&cache).ok();
 }
+
+#[test]
+fn trains_on_the_sample_rooms_and_scores_every_original_point() {
+    use pccn::config::{Experiment, Overrides};
+    use pccn::data::Split;
+    use pccn::eval::evaluate_checkpoint;
+    use pccn::train::{TrainOptions, train};
+    let Some(root) = common::shared_data("s3dis") else { return };
+    let dir = common::temp_dir("s3dis-train");
+    let config = dir.join("s3dis.ron");
+    std::fs::write(
+        &config,
+        format!(
+            r#"Experiment(
+    name: "s3dis-sample",
+    dataset: S3dis(root: "{}", test_area: 5, points_per_cloud: 1024, cache: "{}"),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.01),
+    neighbors: Knn(k: 8),
+    output: "{}",
+)"#,
+            root.display(),
+            dir.join("cache").display(),
+            dir.join("run").display()
+        ),
+    )
+    .unwrap();
+    let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
+    train(&experiment, &TrainOptions { resume: None, quiet: true }).unwrap();
+    assert!(dir.join("cache/Area_1/hallway_1.bin").is_file(), "rooms are cached");
+    let (evaluation, clouds, _) = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    assert_eq!(clouds.len(), 1);
+    assert_eq!(clouds[0].len(), 1024, "the network sees a sample");
+    assert_eq!(evaluation.metrics.points, 246_417, "every original point of Area_5/conferenceRoom_1 is scored");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -241,9 +241,12 @@ impl Checker<'_> {
                     format!("must be at least 64, got {points_per_room}")
                 })
             }
-            DatasetSpec::S3dis { root, test_area } => {
+            DatasetSpec::S3dis { root, test_area, points_per_cloud, .. } => {
                 self.require((1..=6).contains(test_area), &["dataset", "test_area"], || {
                     format!("S3DIS has areas 1 to 6, got {test_area}")
+                })?;
+                self.require(*points_per_cloud >= 64, &["dataset", "points_per_cloud"], || {
+                    format!("must be at least 64, got {points_per_cloud}")
                 })?;
                 self.data_folder(
                     root,

@@ -62,6 +62,16 @@ pub enum DatasetSpec {
         /// The area held out for testing (5 in the paper, after SEGCloud).
         #[serde(default = "default_test_area")]
         test_area: u8,
+        /// Points sampled from each room for the network; evaluation carries the predictions
+        /// back to every original point by nearest neighbour.
+        #[serde(default = "default_points_per_cloud")]
+        points_per_cloud: usize,
+        /// Skip (and count) unreadable annotation lines instead of stopping.
+        #[serde(default)]
+        skip_bad_lines: bool,
+        /// Where parsed rooms are cached (default `checkpoints/cache/s3dis`).
+        #[serde(default)]
+        cache: Option<PathBuf>,
     },
     /// SemanticKITTI: `sequences/NN/{velodyne,labels}`.
     SemanticKitti {
@@ -101,6 +111,10 @@ impl DrivingClassMap {
             DrivingClassMap::Paper7 => crate::data::ClassMap::paper_7(),
         }
     }
+}
+
+fn default_points_per_cloud() -> usize {
+    4096
 }
 
 fn default_test_area() -> u8 {

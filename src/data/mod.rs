@@ -22,7 +22,7 @@ pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use s3dis_cache::{CacheOutcome, read_s3dis_room_cached};
 pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
 pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
-pub use segmentation_batch::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
+pub use segmentation_batch::{FullCloud, SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
 pub use synthetic_rooms::{RoomGenerator, generate_rooms};

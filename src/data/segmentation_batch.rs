@@ -21,6 +21,18 @@ pub struct SegmentationCloud {
     pub xyz_feature_origin: Option<[f32; 3]>,
     /// Class per point `[n]`.
     pub labels: Vec<u32>,
+    /// Every original point when the cloud is a sample of a larger one (an S3DIS room):
+    /// evaluation carries predictions back to these.
+    pub full: Option<FullCloud>,
+}
+
+/// The original points of a subsampled cloud.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FullCloud {
+    /// `[N, 3]`
+    pub positions: Vec<f32>,
+    /// `[N]`
+    pub labels: Vec<u32>,
 }
 
 impl SegmentationCloud {

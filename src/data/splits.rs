@@ -6,9 +6,10 @@ use super::indoor_classes::INDOOR_CLASSES;
 use std::path::{Path, PathBuf};
 
 use super::off_mesh::read_off;
-use super::s3dis::read_s3dis_room;
+use super::s3dis::{S3disRoom, read_s3dis_room};
+use super::s3dis_cache::read_s3dis_room_cached;
 use super::scene_flow::{FLOW_DEPTH_LIMIT, read_flow_pair};
-use super::segmentation_batch::{SegmentationCloud, label_histogram};
+use super::segmentation_batch::{FullCloud, SegmentationCloud, label_histogram};
 use super::semantic_kitti::{ClassMap, read_scan};
 use super::synthetic_rooms::generate_rooms;
 use crate::config::{DatasetSpec, Experiment};
@@ -67,11 +68,44 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                 class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect(),
             })
         }
+        DatasetSpec::S3dis { root, test_area, points_per_cloud, skip_bad_lines, cache } => {
+            let cache = cache.clone().unwrap_or_else(|| PathBuf::from("checkpoints/cache/s3dis"));
+            let (mut train, mut test) = (Vec::new(), Vec::new());
+            for area in sorted_entries(root)?.into_iter().filter(|p| p.is_dir()) {
+                let area_name = area.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                if !area_name.starts_with("Area_") {
+                    continue;
+                }
+                let is_test = area_name == format!("Area_{test_area}");
+                for room in sorted_entries(&area)?.into_iter().filter(|p| p.join("Annotations").is_dir()) {
+                    let (parsed, _) = read_s3dis_room_cached(&room, &cache, *skip_bad_lines)?;
+                    if !parsed.skipped.is_empty() {
+                        eprintln!(
+                            "warning: {}: skipped {} unreadable annotation lines (first: {} line {})",
+                            parsed.name,
+                            parsed.skipped.len(),
+                            parsed.skipped[0].0.display(),
+                            parsed.skipped[0].1
+                        );
+                    }
+                    let seed = train.len() as u64 + test.len() as u64 + 1;
+                    let cloud = s3dis_cloud(&parsed, *points_per_cloud, seed);
+                    if is_test { test.push(cloud) } else { train.push(cloud) }
+                }
+            }
+            if train.is_empty() || test.is_empty() {
+                return Err(PccnError::format(
+                    root,
+                    format!("needs rooms in Area_{test_area} (test) and in at least one other area (training)"),
+                ));
+            }
+            Ok(SegmentationSplits { train, val: vec![], test, class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect() })
+        }
         other => Err(PccnError::Unsupported(format!(
             "{}: training on {} is not available in this version of pccn: its loader is not written yet",
             experiment.path().display(),
             match other {
-                DatasetSpec::S3dis { .. } => "S3DIS",
+                DatasetSpec::S3dis { .. } => unreachable!(),
                 DatasetSpec::SemanticKitti { .. } => "SemanticKITTI",
                 DatasetSpec::ModelNet40 { .. } => "ModelNet40",
                 DatasetSpec::SceneFlow { .. } => "scene flow",
@@ -88,7 +122,7 @@ pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
     let body = match &experiment.spec().dataset {
         DatasetSpec::SyntheticRooms { .. } => describe_segmentation(&load_segmentation(experiment)?),
         DatasetSpec::SemanticKitti { root, class_map } => describe_semantic_kitti(root, &class_map.class_map())?,
-        DatasetSpec::S3dis { root, test_area } => describe_s3dis(root, *test_area)?,
+        DatasetSpec::S3dis { root, test_area, .. } => describe_s3dis(root, *test_area)?,
         DatasetSpec::ModelNet40 { root } => describe_modelnet(root)?,
         DatasetSpec::SceneFlow { root } => describe_scene_flow(root)?,
     };
@@ -201,4 +235,44 @@ fn describe_scene_flow(root: &Path) -> Result<String> {
         pairs += 1;
     }
     Ok(format!("{pairs} pairs, {points} points within {FLOW_DEPTH_LIMIT} m\n"))
+}
+
+/// A room as the network sees it: `points` of its points drawn at random (all of them when it
+/// has fewer), features `x - cx, y - cy, z - z_min, r, g, b`; every original point kept for
+/// evaluation.
+fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud {
+    let n = room.labels.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    let take = points.min(n);
+    for i in 0..take {
+        let j = i + rng.below(n - i);
+        order.swap(i, j);
+    }
+    let picked = &order[..take];
+    let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for p in room.positions.chunks_exact(3) {
+        for a in 0..3 {
+            min[a] = min[a].min(p[a]);
+            max[a] = max[a].max(p[a]);
+        }
+    }
+    let origin = [(min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0, min[2]];
+    let mut cloud = SegmentationCloud {
+        name: room.name.replace('/', "_"),
+        positions: Vec::with_capacity(take * 3),
+        features: Vec::with_capacity(take * 6),
+        feature_dim: 6,
+        xyz_feature_origin: Some(origin),
+        labels: Vec::with_capacity(take),
+        full: Some(FullCloud { positions: room.positions.clone(), labels: room.labels.clone() }),
+    };
+    for &i in picked {
+        let p = &room.positions[i * 3..i * 3 + 3];
+        cloud.positions.extend_from_slice(p);
+        cloud.features.extend((0..3).map(|a| p[a] - origin[a]));
+        cloud.features.extend_from_slice(&room.colours[i * 3..i * 3 + 3]);
+        cloud.labels.push(room.labels[i]);
+    }
+    cloud
 }
