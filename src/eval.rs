@@ -22,7 +22,7 @@ pub fn predict_segmentation(
     let mut predictions = Vec::with_capacity(clouds.len());
     let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = clouds.iter().zip(neighborhoods).collect();
     for chunk in pairs.chunks(batch_size.max(1)) {
-        let batch = SegmentationBatch::new(chunk, device);
+        let batch = SegmentationBatch::new(chunk, usize::MAX, device);
         let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
         let classes: Vec<i64> = logits.argmax(1).into_data().convert::<i64>().try_to_vec::<i64>().expect("int data");
         for w in batch.offsets.windows(2) {

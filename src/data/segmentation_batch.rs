@@ -1,6 +1,6 @@
 //! Labelled clouds and batches of them, with their neighbourhoods, ready for a device.
 
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 
 use crate::geometry::{CloudBatch, NeighborError, NeighborWindow, Neighborhood, search_neighbors};
 use crate::nn::NeighborTensors;
@@ -84,6 +84,9 @@ pub struct SegmentationBatch {
     pub features: Tensor<2>,
     /// `[n]`
     pub labels: Tensor<1, Int>,
+    /// `[n]`, true where a point has a class (`None` when every point has one); points with
+    /// [`IGNORE_LABEL`](super::IGNORE_LABEL) or any label of `classes` or more are false.
+    pub labelled: Option<Tensor<1, Bool>>,
     /// Neighbours of every point within its own cloud, global indices, `[n, k]`.
     pub neighbors: NeighborTensors,
     /// `clouds + 1` point offsets.
@@ -91,8 +94,9 @@ pub struct SegmentationBatch {
 }
 
 impl SegmentationBatch {
-    /// Concatenates `clouds` (with their precomputed neighbourhoods) onto `device`.
-    pub fn new(clouds: &[(&SegmentationCloud, &Neighborhood)], device: &Device) -> Self {
+    /// Concatenates `clouds` (with their precomputed neighbourhoods) onto `device`; labels of
+    /// `classes` or more (an ignore label) are masked out of the loss.
+    pub fn new(clouds: &[(&SegmentationCloud, &Neighborhood)], classes: usize, device: &Device) -> Self {
         let n: usize = clouds.iter().map(|(c, _)| c.len()).sum();
         let feature_dim = clouds[0].0.feature_dim;
         let k = clouds[0].1.k;
@@ -112,7 +116,15 @@ impl SegmentationBatch {
             merged.valid.extend_from_slice(&neighborhood.valid);
             offsets.push(offsets.last().unwrap() + cloud.len());
         }
+        // Ignored points are uploaded as -1 (devices store Int as i32) and masked.
+        let limit = i64::try_from(classes).unwrap_or(i64::MAX).min(i32::MAX as i64);
+        labels.iter_mut().filter(|l| **l >= limit).for_each(|l| *l = -1);
+        let labelled = labels.contains(&-1).then(|| {
+            let mask: Vec<bool> = labels.iter().map(|&l| l >= 0).collect();
+            Tensor::<1, Bool>::from_data(TensorData::new(mask, [n]), device)
+        });
         SegmentationBatch {
+            labelled,
             positions: Tensor::from_data(TensorData::new(positions, [n, 3]), device),
             features: Tensor::from_data(TensorData::new(features, [n, feature_dim]), device),
             labels: Tensor::from_data(TensorData::new(labels, [n]), device),

@@ -1,22 +1,33 @@
 //! Class-weighted cross entropy.
 
-use burn::tensor::{Int, Tensor, activation};
+use burn::tensor::{Bool, Int, Tensor, activation};
 
 use crate::config::ClassWeights;
 
 /// Mean cross entropy of `[n, c]` logits against `[n]` labels, weighted per class:
-/// `sum_i w[y_i] * -log p_i(y_i) / sum_i w[y_i]` (plain mean without weights).
-pub fn cross_entropy(logits: Tensor<2>, labels: Tensor<1, Int>, weights: Option<Tensor<1>>) -> Tensor<1> {
+/// `sum_i w[y_i] * -log p_i(y_i) / sum_i w[y_i]` (plain mean without weights). `labelled`
+/// (`[n]`, true where a point has a class) leaves out points with an ignore label; `None` when
+/// every point is labelled; masked labels may hold anything, -1 by convention.
+pub fn cross_entropy(
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    weights: Option<Tensor<1>>,
+    labelled: Option<Tensor<1, Bool>>,
+) -> Tensor<1> {
     let [n, _] = logits.dims();
     let log_p = activation::log_softmax(logits, 1);
+    let labels = match &labelled {
+        Some(mask) => labels.mask_fill(mask.clone().bool_not(), 0),
+        None => labels,
+    };
     let picked = log_p.gather(1, labels.clone().reshape([n, 1])).reshape([n]);
-    match weights {
-        None => picked.mean().neg(),
-        Some(weights) => {
-            let w = weights.gather(0, labels);
-            (picked * w.clone()).sum().neg() / w.sum()
-        }
-    }
+    let point_weights = match (weights, labelled) {
+        (None, None) => return picked.mean().neg(),
+        (Some(w), None) => w.gather(0, labels),
+        (None, Some(mask)) => mask.float(),
+        (Some(w), Some(mask)) => w.gather(0, labels) * mask.float(),
+    };
+    (picked * point_weights.clone()).sum().neg() / point_weights.sum().clamp_min(1e-12)
 }
 
 /// The per-class weights an experiment asks for, from the training labels' histogram.
@@ -44,10 +55,15 @@ mod tests {
         let labels = Tensor::<1, Int>::from_data(TensorData::new(vec![0i64, 1], [2]), &device);
         // -log(1/2) and -log(1 / (1 + e^2))
         let expected = [std::f32::consts::LN_2, (1.0 + 2f32.exp()).ln()];
-        let plain = cross_entropy(logits.clone(), labels.clone(), None).into_scalar::<f32>();
+        let plain = cross_entropy(logits.clone(), labels.clone(), None, None).into_scalar::<f32>();
         assert!((plain - (expected[0] + expected[1]) / 2.0).abs() < 1e-5);
         let w = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 3.0], [2]), &device);
-        let weighted = cross_entropy(logits, labels, Some(w)).into_scalar::<f32>();
+        let weighted = cross_entropy(logits.clone(), labels.clone(), Some(w), None).into_scalar::<f32>();
         assert!((weighted - (expected[0] + 3.0 * expected[1]) / 4.0).abs() < 1e-5);
+        // The second point carries an ignore label: only the first counts.
+        let ignored = Tensor::<1, Int>::from_data(TensorData::new(vec![0i64, -1], [2]), &device);
+        let mask = ignored.clone().greater_equal_elem(0);
+        let masked = cross_entropy(logits, ignored, None, Some(mask)).into_scalar::<f32>();
+        assert!((masked - expected[0]).abs() < 1e-5);
     }
 }

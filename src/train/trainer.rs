@@ -133,7 +133,7 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
             let batch = if spec.augmentation.is_identity() {
                 let pairs: Vec<(&SegmentationCloud, &Neighborhood)> =
                     batch_indices.iter().map(|&i| (&splits.train[i], &train_neighbors[i])).collect();
-                SegmentationBatch::new(&pairs, &device)
+                SegmentationBatch::new(&pairs, classes, &device)
             } else {
                 // A fresh augmentation of every cloud, drawn from (seed, epoch, cloud), and its
                 // neighbourhood: the positions moved.
@@ -143,10 +143,10 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
                     .collect();
                 let neighbors = cloud_neighborhoods(&clouds, spec.neighbors)?;
                 let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = clouds.iter().zip(&neighbors).collect();
-                SegmentationBatch::new(&pairs, &device)
+                SegmentationBatch::new(&pairs, classes, &device)
             };
             let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
-            let loss = cross_entropy(logits, batch.labels, weights.clone());
+            let loss = cross_entropy(logits, batch.labels, weights.clone(), batch.labelled);
             let value: f32 = loss.clone().into_scalar();
             if !value.is_finite() {
                 progress.finish();
