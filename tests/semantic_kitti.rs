@@ -53,3 +53,49 @@ fn broken_files_name_both_files_and_counts() {
     assert!(err.contains("000000.label") && err.contains("6 bytes"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
+    use pccn::config::{Experiment, Overrides};
+    use pccn::data::Split;
+    use pccn::eval::evaluate_checkpoint;
+    use pccn::train::{TrainOptions, train};
+    let Some(root) = common::shared_data("semantic_kitti") else { return };
+    let dir = common::temp_dir("kitti-train");
+    let config = dir.join("driving.ron");
+    std::fs::write(
+        &config,
+        format!(
+            r#"Experiment(
+    name: "driving-sample",
+    dataset: SemanticKitti(
+        root: "{}",
+        class_map: Paper7,
+        train: [(sequence: "00", first: 0, last: 1)],
+        val: [(sequence: "00", first: 2, last: 2)],
+        test: [(sequence: "00", first: 2, last: 2)],
+        points_per_cloud: 2048,
+    ),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 2, learning_rate: 0.01, class_weights: InverseLogFrequency),
+    neighbors: Knn(k: 8),
+    output: "{}",
+)"#,
+            root.display(),
+            dir.join("run").display()
+        ),
+    )
+    .unwrap();
+    let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
+    assert_eq!(experiment.classes(), 7);
+    let summary = train(&experiment, &TrainOptions { resume: None, quiet: true }).unwrap();
+    assert!(summary.history[0].train_loss.is_finite());
+    let (evaluation, clouds, _) = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    assert_eq!(clouds.len(), 1);
+    assert_eq!(clouds[0].len(), 2048);
+    // frame 2: 124,478 points, of which 2,094 unlabeled and 9 outliers are ignored
+    assert_eq!(evaluation.metrics.points, 124_478 - 2_094 - 9);
+    assert_eq!(evaluation.metrics.classes[4].name, "animal");
+    assert_eq!(evaluation.metrics.classes[4].labelled, 0);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -255,12 +255,17 @@ impl Checker<'_> {
                     "the S3DIS site (Stanford 2D-3D-Semantics), file Stanford3dDataset_v1.2_Aligned_Version.zip",
                 )
             }
-            DatasetSpec::SemanticKitti { root, .. } => self.data_folder(
+            DatasetSpec::SemanticKitti { root, points_per_cloud, .. } => {
+                self.require(*points_per_cloud >= 64, &["dataset", "points_per_cloud"], || {
+                    format!("must be at least 64, got {points_per_cloud}")
+                })?;
+                self.data_folder(
                 root,
                 |r| r.join("sequences").is_dir(),
                 "sequences/NN/velodyne/*.bin and sequences/NN/labels/*.label",
                 "the SemanticKITTI site (labels) and the KITTI odometry benchmark (velodyne scans)",
-            ),
+            )
+            }
             DatasetSpec::ModelNet40 { root } => self.data_folder(
                 root,
                 |r| std::fs::read_dir(r).map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().join("train").is_dir()))).unwrap_or(false),

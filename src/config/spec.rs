@@ -80,6 +80,18 @@ pub enum DatasetSpec {
         /// How raw label ids become training classes.
         #[serde(default)]
         class_map: DrivingClassMap,
+        /// Scans to train on; default: the benchmark's training sequences 00-07, 09 and 10.
+        #[serde(default)]
+        train: Option<Vec<ScanRange>>,
+        /// Scans validated on after every epoch; default: sequence 08.
+        #[serde(default)]
+        val: Option<Vec<ScanRange>>,
+        /// Scans for `pccn-eval --split test`; default: sequence 08 (the labelled hold-out).
+        #[serde(default)]
+        test: Option<Vec<ScanRange>>,
+        /// Points sampled from each scan for the network; evaluation scores every point.
+        #[serde(default = "default_scan_points")]
+        points_per_cloud: usize,
     },
     /// ModelNet40 (or ModelNet10) meshes, `<class>/{train,test}/*.off`.
     ModelNet40 {
@@ -111,6 +123,24 @@ impl DrivingClassMap {
             DrivingClassMap::Paper7 => crate::data::ClassMap::paper_7(),
         }
     }
+}
+
+/// Scans `first..=last` of one sequence (all of them when both are absent).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScanRange {
+    /// The sequence folder name, `"00"` .. `"21"`.
+    pub sequence: String,
+    /// First scan (default: the first).
+    #[serde(default)]
+    pub first: Option<usize>,
+    /// Last scan, inclusive (default: the last).
+    #[serde(default)]
+    pub last: Option<usize>,
+}
+
+fn default_scan_points() -> usize {
+    16384
 }
 
 fn default_points_per_cloud() -> usize {

@@ -12,7 +12,7 @@ use super::scene_flow::{FLOW_DEPTH_LIMIT, read_flow_pair};
 use super::segmentation_batch::{FullCloud, SegmentationCloud, label_histogram};
 use super::semantic_kitti::{ClassMap, read_scan};
 use super::synthetic_rooms::generate_rooms;
-use crate::config::{DatasetSpec, Experiment};
+use crate::config::{DatasetSpec, Experiment, ScanRange};
 use crate::error::{PccnError, Result};
 
 /// Which part of a dataset.
@@ -101,12 +101,40 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
             }
             Ok(SegmentationSplits { train, val: vec![], test, class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect() })
         }
+        DatasetSpec::SemanticKitti { root, class_map, train, val, test, points_per_cloud } => {
+            let map = class_map.class_map();
+            let standard = |sequences: &[&str]| -> Vec<ScanRange> {
+                sequences.iter().map(|s| ScanRange { sequence: s.to_string(), first: None, last: None }).collect()
+            };
+            let train_ranges = train.clone().unwrap_or_else(|| standard(&["00", "01", "02", "03", "04", "05", "06", "07", "09", "10"]));
+            let val_ranges = val.clone().unwrap_or_else(|| standard(&["08"]));
+            let test_ranges = test.clone().unwrap_or_else(|| standard(&["08"]));
+            let load = |ranges: &[ScanRange], salt: u64| -> Result<Vec<SegmentationCloud>> {
+                let mut clouds = Vec::new();
+                for range in ranges {
+                    for (frame, velodyne, label) in scans_in(root, range)? {
+                        let scan = read_scan(&velodyne, Some(&label))?;
+                        let labels = map.apply(scan.semantic.as_deref().unwrap_or(&[]));
+                        let name = format!("seq{}_{frame:06}", range.sequence);
+                        let seed = salt ^ (clouds.len() as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                        clouds.push(scan_cloud(name, &scan.points, labels, *points_per_cloud, seed));
+                    }
+                }
+                Ok(clouds)
+            };
+            Ok(SegmentationSplits {
+                train: load(&train_ranges, 1)?,
+                val: load(&val_ranges, 2)?,
+                test: load(&test_ranges, 3)?,
+                class_names: map.names.clone(),
+            })
+        }
         other => Err(PccnError::Unsupported(format!(
             "{}: training on {} is not available in this version of pccn: its loader is not written yet",
             experiment.path().display(),
             match other {
                 DatasetSpec::S3dis { .. } => unreachable!(),
-                DatasetSpec::SemanticKitti { .. } => "SemanticKITTI",
+                DatasetSpec::SemanticKitti { .. } => unreachable!(),
                 DatasetSpec::ModelNet40 { .. } => "ModelNet40",
                 DatasetSpec::SceneFlow { .. } => "scene flow",
                 DatasetSpec::SyntheticRooms { .. } => unreachable!(),
@@ -121,7 +149,7 @@ pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
     let header = format!("{}: {}\n", experiment.path().display(), experiment.spec().name);
     let body = match &experiment.spec().dataset {
         DatasetSpec::SyntheticRooms { .. } => describe_segmentation(&load_segmentation(experiment)?),
-        DatasetSpec::SemanticKitti { root, class_map } => describe_semantic_kitti(root, &class_map.class_map())?,
+        DatasetSpec::SemanticKitti { root, class_map, .. } => describe_semantic_kitti(root, &class_map.class_map())?,
         DatasetSpec::S3dis { root, test_area, .. } => describe_s3dis(root, *test_area)?,
         DatasetSpec::ModelNet40 { root } => describe_modelnet(root)?,
         DatasetSpec::SceneFlow { root } => describe_scene_flow(root)?,
@@ -237,19 +265,25 @@ fn describe_scene_flow(root: &Path) -> Result<String> {
     Ok(format!("{pairs} pairs, {points} points within {FLOW_DEPTH_LIMIT} m\n"))
 }
 
+/// `take` distinct indices of `0..n` drawn from `seed` (all of them, in order, when `take >= n`).
+fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
+    if take >= n {
+        return (0..n).collect();
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    for i in 0..take {
+        order.swap(i, i + rng.below(n - i));
+    }
+    order.truncate(take);
+    order
+}
+
 /// A room as the network sees it: `points` of its points drawn at random (all of them when it
 /// has fewer), features `x - cx, y - cy, z - z_min, r, g, b`; every original point kept for
 /// evaluation.
 fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud {
-    let n = room.labels.len();
-    let mut order: Vec<usize> = (0..n).collect();
-    let mut rng = crate::rng::SplitMix64::new(seed);
-    let take = points.min(n);
-    for i in 0..take {
-        let j = i + rng.below(n - i);
-        order.swap(i, j);
-    }
-    let picked = &order[..take];
+    let picked = sample_indices(room.labels.len(), points, seed);
     let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for p in room.positions.chunks_exact(3) {
         for a in 0..3 {
@@ -260,14 +294,14 @@ fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud 
     let origin = [(min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0, min[2]];
     let mut cloud = SegmentationCloud {
         name: room.name.replace('/', "_"),
-        positions: Vec::with_capacity(take * 3),
-        features: Vec::with_capacity(take * 6),
+        positions: Vec::with_capacity(picked.len() * 3),
+        features: Vec::with_capacity(picked.len() * 6),
         feature_dim: 6,
         xyz_feature_origin: Some(origin),
-        labels: Vec::with_capacity(take),
+        labels: Vec::with_capacity(picked.len()),
         full: Some(FullCloud { positions: room.positions.clone(), labels: room.labels.clone() }),
     };
-    for &i in picked {
+    for &i in &picked {
         let p = &room.positions[i * 3..i * 3 + 3];
         cloud.positions.extend_from_slice(p);
         cloud.features.extend((0..3).map(|a| p[a] - origin[a]));
@@ -275,4 +309,44 @@ fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud 
         cloud.labels.push(room.labels[i]);
     }
     cloud
+}
+
+/// A lidar scan as the network sees it: `points` of its points drawn at random, features
+/// `x, y, z, intensity` in the sensor frame; every original point kept for evaluation.
+fn scan_cloud(name: String, scan: &[f32], labels: Vec<u32>, points: usize, seed: u64) -> SegmentationCloud {
+    let picked = sample_indices(labels.len(), points, seed);
+    let all_positions: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    SegmentationCloud {
+        name,
+        positions: picked.iter().flat_map(|&i| all_positions[i * 3..i * 3 + 3].to_vec()).collect(),
+        features: picked.iter().flat_map(|&i| scan[i * 4..i * 4 + 4].to_vec()).collect(),
+        feature_dim: 4,
+        xyz_feature_origin: Some([0.0; 3]),
+        labels: picked.iter().map(|&i| labels[i]).collect(),
+        full: Some(FullCloud { positions: all_positions, labels }),
+    }
+}
+
+/// `(frame, velodyne file, label file)` of every scan of `range`, in frame order.
+fn scans_in(root: &Path, range: &ScanRange) -> Result<Vec<(usize, PathBuf, PathBuf)>> {
+    let sequence = root.join("sequences").join(&range.sequence);
+    let mut scans = Vec::new();
+    for file in sorted_entries(&sequence.join("velodyne"))? {
+        let Some(frame) = file.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<usize>().ok()) else { continue };
+        if file.extension().is_none_or(|e| e != "bin")
+            || range.first.is_some_and(|f| frame < f)
+            || range.last.is_some_and(|l| frame > l)
+        {
+            continue;
+        }
+        let label = sequence.join("labels").join(format!("{frame:06}.label"));
+        if !label.is_file() {
+            return Err(PccnError::format(&label, format!("missing: the scan {} has no label file", file.display())));
+        }
+        scans.push((frame, file, label));
+    }
+    if scans.is_empty() {
+        return Err(PccnError::format(&sequence, format!("holds no scan in the range {range:?}")));
+    }
+    Ok(scans)
 }
