@@ -7,21 +7,23 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 /// Reports training progress.
 pub struct Progress {
     bars: Option<(MultiProgress, ProgressBar, ProgressBar)>,
+    quiet: bool,
 }
 
 impl Progress {
-    /// Bars when stderr is a terminal (and `quiet` is off), plain lines otherwise.
+    /// Bars when stderr is a terminal, plain lines otherwise, nothing when `quiet`.
     pub fn new(epochs: usize, start_epoch: usize, quiet: bool) -> Self {
         if quiet || !std::io::stderr().is_terminal() {
-            return Progress { bars: None };
+            return Progress { bars: None, quiet };
         }
         let multi = MultiProgress::new();
         let epoch_bar = multi.add(ProgressBar::new(epochs as u64));
         epoch_bar.set_style(ProgressStyle::with_template("epoch {pos}/{len} [{bar:30}] {elapsed_precise} eta {eta} {msg}").unwrap());
         epoch_bar.set_position(start_epoch as u64);
+        epoch_bar.enable_steady_tick(std::time::Duration::from_secs(1));
         let batch_bar = multi.add(ProgressBar::new(0));
         batch_bar.set_style(ProgressStyle::with_template("batch {pos}/{len} [{bar:30}] {msg}").unwrap());
-        Progress { bars: Some((multi, epoch_bar, batch_bar)) }
+        Progress { bars: Some((multi, epoch_bar, batch_bar)), quiet }
     }
 
     /// A new epoch of `batches` batches begins.
@@ -48,7 +50,8 @@ impl Progress {
                 epoch.set_message(line.to_string());
                 let _ = multi.println(line);
             }
-            None => eprintln!("{line}"),
+            None if !self.quiet => eprintln!("{line}"),
+            None => {}
         }
     }
 
@@ -66,7 +69,8 @@ impl Progress {
             Some((multi, _, _)) => {
                 let _ = multi.println(line);
             }
-            None => eprintln!("{line}"),
+            None if !self.quiet => eprintln!("{line}"),
+            None => {}
         }
     }
 }
