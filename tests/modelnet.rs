@@ -37,3 +37,18 @@ fn a_broken_file_names_itself_and_the_line() {
     assert!(err.contains("chair_0001.off") && err.contains("line 6") && err.contains("out of range"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn loads_the_splits_with_classes_from_the_folders() {
+    use pccn::data::load_modelnet;
+    let Some(root) = common::shared_data("modelnet/ModelNet10") else { return };
+    let train = load_modelnet(&root, "train", 2048, 1).unwrap();
+    assert_eq!(train.class_names, vec!["bathtub", "sofa", "table"]);
+    // bathtub 5, sofa 1, table 1 training meshes
+    let per_class: Vec<usize> = (0..3).map(|c| train.clouds.iter().filter(|s| s.class == c).count()).collect();
+    assert_eq!(per_class, vec![5, 1, 1]);
+    assert!(train.clouds.iter().all(|s| s.positions.len() == 2048 * 3));
+    assert_eq!(train, load_modelnet(&root, "train", 2048, 1).unwrap(), "seeded");
+    let test = load_modelnet(&root, "test", 2048, 1).unwrap();
+    assert_eq!(test.clouds.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), vec!["sofa_0681", "table_0393"]);
+}

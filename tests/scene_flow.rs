@@ -151,3 +151,13 @@ fn broken_tracking_files_name_the_file_and_line() {
     assert!(err.contains("labels.txt") && err.contains("line 1") && err.contains("17 fields"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn loads_every_pair_of_a_folder() {
+    let Some(root) = common::shared_data("flyingthings3d_hpl/train") else { return };
+    let pairs = pccn::data::load_flow_pairs(&root).unwrap();
+    assert_eq!(pairs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), vec!["0002792", "0003756", "0004164", "0008941"]);
+    let empty = common::temp_dir("no-pairs");
+    let err = pccn::data::load_flow_pairs(&empty).unwrap_err().to_string();
+    assert!(err.contains("no pair folder"), "{err}");
+}

@@ -99,3 +99,36 @@ fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
     assert_eq!(evaluation.metrics.classes[4].labelled, 0);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_crop_keeps_only_the_points_inside_the_box() {
+    use pccn::config::{CropBox, Experiment, Overrides};
+    use pccn::data::load_segmentation;
+    let Some(root) = common::shared_data("semantic_kitti") else { return };
+    let text = |crop: &str| {
+        format!(
+            r#"Experiment(
+    name: "crop",
+    dataset: SemanticKitti(root: "{}", train: [(sequence: "00", first: 0, last: 0)], val: [(sequence: "00", first: 0, last: 0)],
+        test: [(sequence: "00", first: 0, last: 0)], points_per_cloud: 1000, crop: {crop}),
+    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    training: (epochs: 1, batch_size: 1, learning_rate: 0.01),
+    neighbors: Knn(k: 8),
+)"#,
+            root.display()
+        )
+    };
+    let scan = read_scan(&root.join("sequences/00/velodyne/000000.bin"), None).unwrap();
+    for (crop_text, crop) in [
+        ("Box(x: (0.0, 20.0), y: (-5.0, 5.0), z: (-3.0, 3.0))", CropBox::Box { x: (0.0, 20.0), y: (-5.0, 5.0), z: (-3.0, 3.0) }),
+        ("PaperCrop", CropBox::PaperCrop),
+    ] {
+        let experiment = Experiment::from_source(std::path::Path::new("crop.ron"), &text(crop_text), &Overrides::default()).unwrap();
+        let splits = load_segmentation(&experiment).unwrap();
+        let full = splits.train[0].full.as_ref().unwrap();
+        let inside = scan.points.chunks_exact(4).filter(|p| crop.contains(&p[..3])).count();
+        assert_eq!(full.labels.len(), inside, "{crop_text}");
+        assert!(full.positions.chunks_exact(3).all(|p| crop.contains(p)));
+        assert_eq!(splits.train[0].len(), 1000.min(inside));
+    }
+}

@@ -8,5 +8,5 @@ mod spec;
 pub use checked::{Experiment, Overrides};
 pub use config_error::ConfigError;
 pub use spec::{
-    AdamSpec, ClassWeights, DatasetSpec, DrivingClassMap, ExperimentFile, LrSchedule, ModelSpec, ScanRange, TrainingSpec,
+    AdamSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, LrSchedule, ModelSpec, ScanRange, TrainingSpec,
 };

@@ -92,6 +92,10 @@ pub enum DatasetSpec {
         /// Points sampled from each scan for the network; evaluation scores every point.
         #[serde(default = "default_scan_points")]
         points_per_cloud: usize,
+        /// Keep only the points inside this box (velodyne frame, metres), for training and
+        /// scoring alike; `PaperCrop` is the paper's 160 m x 80 m x 6.4 m around the car.
+        #[serde(default)]
+        crop: Option<CropBox>,
     },
     /// ModelNet40 (or ModelNet10) meshes, `<class>/{train,test}/*.off`.
     ModelNet40 {
@@ -137,6 +141,33 @@ pub struct ScanRange {
     /// Last scan, inclusive (default: the last).
     #[serde(default)]
     pub last: Option<usize>,
+}
+
+/// An axis-aligned box in the sensor frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum CropBox {
+    /// x in [-80, 80] (forward), y in [-40, 40] (left), z in [-3.2, 3.2] m: the paper's
+    /// 160 m x 80 m x 6.4 m region, centred on the sensor (the paper does not say where the car
+    /// sits in it; centred is our choice).
+    PaperCrop,
+    /// Any box, `(min, max)` per axis.
+    Box { x: (f32, f32), y: (f32, f32), z: (f32, f32) },
+}
+
+impl CropBox {
+    /// `(min, max)` per axis.
+    pub fn bounds(&self) -> [(f32, f32); 3] {
+        match *self {
+            CropBox::PaperCrop => [(-80.0, 80.0), (-40.0, 40.0), (-3.2, 3.2)],
+            CropBox::Box { x, y, z } => [x, y, z],
+        }
+    }
+
+    /// Whether `p` lies inside (bounds included).
+    pub fn contains(&self, p: &[f32]) -> bool {
+        self.bounds().iter().zip(p).all(|((lo, hi), v)| v >= lo && v <= hi)
+    }
 }
 
 fn default_scan_points() -> usize {

@@ -2,9 +2,11 @@
 //! indoor rooms of the embedded demo, and readers of the real datasets' files.
 
 mod augmentation;
+mod flow_dataset;
 mod indoor_classes;
 mod kitti_poses;
 mod kitti_tracking;
+mod modelnet;
 mod off_mesh;
 mod s3dis;
 mod s3dis_cache;
@@ -15,9 +17,11 @@ mod splits;
 mod synthetic_rooms;
 
 pub use augmentation::{AugmentationSpec, augment};
+pub use flow_dataset::load_flow_pairs;
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
 pub use kitti_tracking::{TrackingCalib, Tracklet, ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};
+pub use modelnet::{ClassifiedCloud, ModelNetSplit, load_modelnet};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use s3dis_cache::{CacheOutcome, read_s3dis_room_cached};
 pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};

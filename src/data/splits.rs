@@ -101,7 +101,7 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
             }
             Ok(SegmentationSplits { train, val: vec![], test, class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect() })
         }
-        DatasetSpec::SemanticKitti { root, class_map, train, val, test, points_per_cloud } => {
+        DatasetSpec::SemanticKitti { root, class_map, train, val, test, points_per_cloud, crop } => {
             let map = class_map.class_map();
             let standard = |sequences: &[&str]| -> Vec<ScanRange> {
                 sequences.iter().map(|s| ScanRange { sequence: s.to_string(), first: None, last: None }).collect()
@@ -114,10 +114,16 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                 for range in ranges {
                     for (frame, velodyne, label) in scans_in(root, range)? {
                         let scan = read_scan(&velodyne, Some(&label))?;
-                        let labels = map.apply(scan.semantic.as_deref().unwrap_or(&[]));
+                        let mut labels = map.apply(scan.semantic.as_deref().unwrap_or(&[]));
+                        let mut points = scan.points;
+                        if let Some(crop) = crop {
+                            let keep: Vec<bool> = points.chunks_exact(4).map(|p| crop.contains(&p[..3])).collect();
+                            points = points.chunks_exact(4).zip(&keep).filter(|(_, k)| **k).flat_map(|(p, _)| p.to_vec()).collect();
+                            labels = labels.iter().zip(&keep).filter(|(_, k)| **k).map(|(l, _)| *l).collect();
+                        }
                         let name = format!("seq{}_{frame:06}", range.sequence);
                         let seed = salt ^ (clouds.len() as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-                        clouds.push(scan_cloud(name, &scan.points, labels, *points_per_cloud, seed));
+                        clouds.push(scan_cloud(name, &points, labels, *points_per_cloud, seed));
                     }
                 }
                 Ok(clouds)

@@ -1,0 +1,72 @@
+//! ModelNet40 (and ModelNet10) as a classification dataset: `<root>/<class>/{train,test}/*.off`,
+//! classes in alphabetical order of their folders, each mesh sampled to a fixed number of
+//! surface points normalised to the unit sphere.
+
+use std::path::{Path, PathBuf};
+
+use super::off_mesh::{normalize_to_unit_sphere, read_off};
+use crate::error::{PccnError, Result};
+
+/// One shape: `[points, 3]` on its surface and its class.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassifiedCloud {
+    /// The mesh file name without extension (`desk_0001`).
+    pub name: String,
+    /// `[points, 3]`, centred, farthest point at distance 1.
+    pub positions: Vec<f32>,
+    /// Index into the dataset's class names.
+    pub class: u32,
+}
+
+/// The shapes of one split and the class names.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelNetSplit {
+    /// Class names, alphabetical (the folder names).
+    pub class_names: Vec<String>,
+    /// The shapes, class by class, files in name order.
+    pub clouds: Vec<ClassifiedCloud>,
+}
+
+/// Loads `split` (`"train"` or `"test"`): every mesh sampled to `points` points, the sampling
+/// seeded by `seed` and the mesh's position in the list, so the same call gives the same points.
+///
+/// # Errors
+/// A root without class folders, or the first unreadable mesh (naming the file and line), or a
+/// mesh without surface area.
+pub fn load_modelnet(root: &Path, split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
+    let mut classes: Vec<PathBuf> = std::fs::read_dir(root)
+        .map_err(|e| PccnError::io(root, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    classes.sort();
+    if classes.is_empty() {
+        return Err(PccnError::format(root, "holds no class folder (<class>/{train,test}/*.off)"));
+    }
+    let class_names: Vec<String> =
+        classes.iter().map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).collect();
+    let mut clouds = Vec::new();
+    for (class, dir) in classes.iter().enumerate() {
+        let dir = dir.join(split);
+        if !dir.is_dir() {
+            continue;
+        }
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .map_err(|e| PccnError::io(&dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "off"))
+            .collect();
+        files.sort();
+        for file in files {
+            let mesh = read_off(&file)?;
+            let index = clouds.len() as u64;
+            let mut positions = mesh
+                .sample_surface(points, seed ^ (index + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+                .ok_or_else(|| PccnError::format(&file, "the mesh has no surface area to sample"))?;
+            normalize_to_unit_sphere(&mut positions);
+            let name = file.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            clouds.push(ClassifiedCloud { name, positions, class: class as u32 });
+        }
+    }
+    Ok(ModelNetSplit { class_names, clouds })
+}
