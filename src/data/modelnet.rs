@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::off_mesh::{normalize_to_unit_sphere, read_off};
 use crate::error::{PccnError, Result};
+use crate::io::sorted_entries;
 
 /// One shape: `[points, 3]` on its surface and its class.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,12 +35,7 @@ pub struct ModelNetSplit {
 /// A root without class folders, or the first unreadable mesh (naming the file and line), or a
 /// mesh without surface area.
 pub fn load_modelnet(root: &Path, split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
-    let mut classes: Vec<PathBuf> = std::fs::read_dir(root)
-        .map_err(|e| PccnError::io(root, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir())
-        .collect();
-    classes.sort();
+    let classes: Vec<PathBuf> = sorted_entries(root)?.into_iter().filter(|p| p.is_dir()).collect();
     if classes.is_empty() {
         return Err(PccnError::format(root, "holds no class folder (<class>/{train,test}/*.off)"));
     }
@@ -51,13 +47,7 @@ pub fn load_modelnet(root: &Path, split: &str, points: usize, seed: u64) -> Resu
         if !dir.is_dir() {
             continue;
         }
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .map_err(|e| PccnError::io(&dir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "off"))
-            .collect();
-        files.sort();
-        for file in files {
+        for file in sorted_entries(&dir)?.into_iter().filter(|p| p.extension().is_some_and(|x| x == "off")) {
             let mesh = read_off(&file)?;
             let index = clouds.len() as u64;
             let mut positions = mesh

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use super::indoor_classes::{INDOOR_CLASSES, class_index};
 use crate::error::{PccnError, Result};
+use crate::io::sorted_entries;
 
 /// One room: every annotated point with its colour and class.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,12 +44,8 @@ pub fn s3dis_class(file_name: &str) -> Option<usize> {
 /// `skip_bad_lines`) a line that is not six numbers, naming the file and line.
 pub fn read_s3dis_room(room: &Path, skip_bad_lines: bool) -> Result<S3disRoom> {
     let annotations = room.join("Annotations");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&annotations)
-        .map_err(|e| PccnError::io(&annotations, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "txt"))
-        .collect();
-    files.sort();
+    let files: Vec<PathBuf> =
+        sorted_entries(&annotations)?.into_iter().filter(|p| p.extension().is_some_and(|x| x == "txt")).collect();
     if files.is_empty() {
         return Err(PccnError::format(&annotations, "holds no <class>_<i>.txt annotation file"));
     }

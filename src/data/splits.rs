@@ -14,6 +14,7 @@ use super::semantic_kitti::{ClassMap, read_scan};
 use super::synthetic_rooms::generate_rooms;
 use crate::config::{DatasetSpec, Experiment, ScanRange};
 use crate::error::{PccnError, Result};
+use crate::io::sorted_entries;
 
 /// Which part of a dataset.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -181,16 +182,6 @@ fn histogram_lines(names: &[&str], counts: &[u64], ignored: Option<u64>) -> Stri
         out += &format!("  {:<14} {ignored}\n", "(ignored)");
     }
     out
-}
-
-/// Sorted entries of a folder (folders or files), erroring with the folder's name.
-fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| PccnError::io(dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    entries.sort();
-    Ok(entries)
 }
 
 fn describe_semantic_kitti(root: &Path, map: &ClassMap) -> Result<String> {
