@@ -27,9 +27,9 @@ pub enum PccnError {
     #[error("{0}")]
     Unsupported(String),
 
-    /// An experiment file or the data it points at is wrong.
+    /// An experiment file or the data it points at is wrong (boxed: it is the largest error).
     #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
+    Config(Box<crate::config::ConfigError>),
 
     /// A device name that pccn does not know.
     #[error("unknown device `{0}` (expected one of: {list})", list = crate::device::DeviceChoice::NAMES.join(", "))]
@@ -45,6 +45,12 @@ impl PccnError {
     /// A format error for `path`.
     pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         PccnError::Format { path: path.into(), message: message.into() }
+    }
+}
+
+impl From<crate::config::ConfigError> for PccnError {
+    fn from(error: crate::config::ConfigError) -> Self {
+        PccnError::Config(Box::new(error))
     }
 }
 
