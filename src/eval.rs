@@ -48,12 +48,10 @@ pub fn confusion(clouds: &[SegmentationCloud], predictions: &[Vec<u32>], classes
 /// Predictions for every original point of a subsampled cloud: each takes the prediction of its
 /// nearest sampled point. For a cloud that is not a sample, the predictions themselves.
 pub fn full_predictions(cloud: &SegmentationCloud, predicted: &[u32]) -> Vec<u32> {
-    let Some(full) = &cloud.full else { return predicted.to_vec() };
-    let support = crate::geometry::CloudBatch::single(cloud.positions.clone(), 3);
-    let queries = crate::geometry::CloudBatch::single(full.positions.clone(), 3);
-    let nearest = crate::geometry::search_neighbors(&support, &queries, crate::geometry::NeighborWindow::Knn { k: 1 })
-        .expect("validated clouds");
-    nearest.indices.iter().map(|&j| predicted[j as usize]).collect()
+    match &cloud.full {
+        Some(full) => full.nearest_sample.iter().map(|&j| predicted[j as usize]).collect(),
+        None => predicted.to_vec(),
+    }
 }
 
 /// Writes, per cloud, `<name>.pred.npy` and `<name>.labels.npy` (int64 `[n]`) and three

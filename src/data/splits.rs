@@ -90,7 +90,7 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                         );
                     }
                     let seed = train.len() as u64 + test.len() as u64 + 1;
-                    let cloud = s3dis_cloud(&parsed, *points_per_cloud, seed);
+                    let cloud = s3dis_cloud(&parsed, *points_per_cloud, seed)?;
                     if is_test { test.push(cloud) } else { train.push(cloud) }
                 }
             }
@@ -124,7 +124,7 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                         }
                         let name = format!("seq{}_{frame:06}", range.sequence);
                         let seed = salt ^ (clouds.len() as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-                        clouds.push(scan_cloud(name, &points, labels, *points_per_cloud, seed));
+                        clouds.push(scan_cloud(name, &points, labels, *points_per_cloud, seed)?);
                     }
                 }
                 Ok(clouds)
@@ -279,7 +279,7 @@ fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
 /// A room as the network sees it: `points` of its points drawn at random (all of them when it
 /// has fewer), features `x - cx, y - cy, z - z_min, r, g, b`; every original point kept for
 /// evaluation.
-fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud {
+fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> Result<SegmentationCloud> {
     let picked = sample_indices(room.labels.len(), points, seed);
     let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for p in room.positions.chunks_exact(3) {
@@ -296,7 +296,7 @@ fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud 
         feature_dim: 6,
         xyz_feature_origin: Some(origin),
         labels: Vec::with_capacity(picked.len()),
-        full: Some(FullCloud { positions: room.positions.clone(), labels: room.labels.clone() }),
+        full: None,
     };
     for &i in &picked {
         let p = &room.positions[i * 3..i * 3 + 3];
@@ -305,23 +305,29 @@ fn s3dis_cloud(room: &S3disRoom, points: usize, seed: u64) -> SegmentationCloud 
         cloud.features.extend_from_slice(&room.colours[i * 3..i * 3 + 3]);
         cloud.labels.push(room.labels[i]);
     }
-    cloud
+    let full = FullCloud::new(room.positions.clone(), room.labels.clone(), &cloud.positions)
+        .map_err(|e| PccnError::format(&room.name, e.to_string()))?;
+    cloud.full = Some(full);
+    Ok(cloud)
 }
 
 /// A lidar scan as the network sees it: `points` of its points drawn at random, features
 /// `x, y, z, intensity` in the sensor frame; every original point kept for evaluation.
-fn scan_cloud(name: String, scan: &[f32], labels: Vec<u32>, points: usize, seed: u64) -> SegmentationCloud {
+fn scan_cloud(name: String, scan: &[f32], labels: Vec<u32>, points: usize, seed: u64) -> Result<SegmentationCloud> {
     let picked = sample_indices(labels.len(), points, seed);
     let all_positions: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-    SegmentationCloud {
+    let positions: Vec<f32> = picked.iter().flat_map(|&i| all_positions[i * 3..i * 3 + 3].to_vec()).collect();
+    let sampled_labels = picked.iter().map(|&i| labels[i]).collect();
+    let full = FullCloud::new(all_positions, labels, &positions).map_err(|e| PccnError::format(&name, e.to_string()))?;
+    Ok(SegmentationCloud {
         name,
-        positions: picked.iter().flat_map(|&i| all_positions[i * 3..i * 3 + 3].to_vec()).collect(),
         features: picked.iter().flat_map(|&i| scan[i * 4..i * 4 + 4].to_vec()).collect(),
+        positions,
         feature_dim: 4,
         xyz_feature_origin: Some([0.0; 3]),
-        labels: picked.iter().map(|&i| labels[i]).collect(),
-        full: Some(FullCloud { positions: all_positions, labels }),
-    }
+        labels: sampled_labels,
+        full: Some(full),
+    })
 }
 
 /// `(frame, velodyne file, label file)` of every scan of `range`, in frame order.
