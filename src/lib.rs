@@ -37,6 +37,7 @@ pub mod models;
 pub mod nn;
 pub mod rng;
 pub mod train;
+pub mod viz;
 pub mod bench;
 
 pub use device::DeviceChoice;
