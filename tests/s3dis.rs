@@ -130,9 +130,10 @@ fn trains_on_the_sample_rooms_and_scores_every_original_point() {
     let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
     train(&experiment, &TrainOptions { resume: None, quiet: true }).unwrap();
     assert!(dir.join("cache/Area_1/hallway_1.bin").is_file(), "rooms are cached");
-    let (evaluation, clouds, _) = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    let evaluation = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    let (clouds, _) = evaluation.segmentation_predictions().unwrap();
     assert_eq!(clouds.len(), 1);
     assert_eq!(clouds[0].len(), 1024, "the network sees a sample");
-    assert_eq!(evaluation.metrics.points, 246_417, "every original point of Area_5/conferenceRoom_1 is scored");
+    assert_eq!(evaluation.segmentation().unwrap().points, 246_417, "every original point of Area_5/conferenceRoom_1 is scored");
     std::fs::remove_dir_all(&dir).ok();
 }

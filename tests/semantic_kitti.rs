@@ -90,13 +90,14 @@ fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
     assert_eq!(experiment.classes(), 7);
     let summary = train(&experiment, &TrainOptions { resume: None, quiet: true }).unwrap();
     assert!(summary.history[0].train_loss.is_finite());
-    let (evaluation, clouds, _) = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    let evaluation = evaluate_checkpoint(&dir.join("run"), None, &Overrides::default(), Split::Test).unwrap();
+    let (clouds, _) = evaluation.segmentation_predictions().unwrap();
     assert_eq!(clouds.len(), 1);
     assert_eq!(clouds[0].len(), 2048);
     // frame 2: 124,478 points, of which 2,094 unlabeled and 9 outliers are ignored
-    assert_eq!(evaluation.metrics.points, 124_478 - 2_094 - 9);
-    assert_eq!(evaluation.metrics.classes[4].name, "animal");
-    assert_eq!(evaluation.metrics.classes[4].labelled, 0);
+    assert_eq!(evaluation.segmentation().unwrap().points, 124_478 - 2_094 - 9);
+    assert_eq!(evaluation.segmentation().unwrap().classes[4].name, "animal");
+    assert_eq!(evaluation.segmentation().unwrap().classes[4].labelled, 0);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -42,11 +42,11 @@ fn a_resumed_run_matches_an_uninterrupted_one() {
     for (a, b) in straight.history.iter().zip(&resumed.history) {
         assert_eq!(a.step, b.step);
         assert!((a.train_loss - b.train_loss).abs() <= 1e-6 * a.train_loss.abs().max(1.0), "epoch {}: {} vs {}", a.epoch, a.train_loss, b.train_loss);
-        assert_eq!(a.val_miou, b.val_miou, "epoch {}", a.epoch);
+        assert_eq!(a.validation, b.validation, "epoch {}", a.epoch);
     }
     // Same weights: the final checkpoints predict the same on every test point.
-    let (_, _, p1) = evaluate_checkpoint(&dir.join("straight/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap();
-    let (_, _, p2) = evaluate_checkpoint(&dir.join("resumed/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap();
+    let p1 = evaluate_checkpoint(&dir.join("straight/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap().segmentation_predictions().unwrap().1.to_vec();
+    let p2 = evaluate_checkpoint(&dir.join("resumed/checkpoints/epoch-0003"), None, &Overrides::default(), Split::Test).unwrap().segmentation_predictions().unwrap().1.to_vec();
     assert_eq!(p1, p2);
     // The metrics history holds every epoch once.
     let lines = std::fs::read_to_string(dir.join("resumed/metrics.jsonl")).unwrap();
@@ -129,14 +129,16 @@ fn a_cpu_trained_checkpoint_evaluates_the_same_on_every_device() {
     let config = tiny_experiment(&dir, 2, 0.01);
     train(&experiment(&config, None, None), &quiet()).unwrap();
     let run = dir.join("run");
-    let (reference, _, flex) = evaluate_checkpoint(&run, None, &Overrides::default(), Split::Test).unwrap();
+    let reference = evaluate_checkpoint(&run, None, &Overrides::default(), Split::Test).unwrap();
+    let flex = reference.segmentation_predictions().unwrap().1;
     for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
         let overrides = Overrides { device: Some(device), ..Overrides::default() };
-        let (evaluation, _, other) = evaluate_checkpoint(&run, None, &overrides, Split::Test).unwrap();
+        let evaluation = evaluate_checkpoint(&run, None, &overrides, Split::Test).unwrap();
+        let other = evaluation.segmentation_predictions().unwrap().1;
         let total: usize = flex.iter().map(Vec::len).sum();
-        let agree: usize = flex.iter().zip(&other).map(|(a, b)| a.iter().zip(b).filter(|(x, y)| x == y).count()).sum();
+        let agree: usize = flex.iter().zip(other).map(|(a, b)| a.iter().zip(b).filter(|(x, y)| x == y).count()).sum();
         assert!(agree as f64 >= 0.999 * total as f64, "{device}: {agree} of {total} predictions agree with flex");
-        let (a, b) = (reference.metrics.miou.unwrap(), evaluation.metrics.miou.unwrap());
+        let (a, b) = (reference.segmentation().unwrap().miou.unwrap(), evaluation.segmentation().unwrap().miou.unwrap());
         assert!((a - b).abs() < 0.01, "{device}: mIoU {b} vs flex {a}");
     }
     std::fs::remove_dir_all(&dir).ok();

@@ -7,11 +7,11 @@ use clap::Parser;
 use pccn::DeviceChoice;
 use pccn::config::Overrides;
 use pccn::data::Split;
-use pccn::eval::{evaluate_checkpoint, save_predictions};
+use pccn::eval::evaluate_checkpoint;
 use pccn::io::write_atomically;
 
 #[derive(Parser)]
-#[command(name = "pccn-eval", version, about = "Evaluate a PCCN checkpoint: mIoU, mAcc, per-class IoU, pointAcc")]
+#[command(name = "pccn-eval", version, about = "Evaluate a PCCN checkpoint: mIoU, mAcc, per-class IoU and pointAcc; accuracy; EPE and outliers")]
 struct Cli {
     /// A run folder (its best checkpoint), a checkpoint folder, or a file inside one.
     #[arg(long)]
@@ -31,25 +31,33 @@ struct Cli {
     /// Also write the numbers as JSON.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
-    /// Write per-point predictions and labels (.npy) and coloured PLY files per cloud.
+    /// Write the predictions: per-point classes and labels (.npy) and coloured PLY files per
+    /// cloud (plus bird's-eye-view PNGs for driving scenes); per-pair flow (.npy) and flow and
+    /// overlay PNGs; per-shape classes (predictions.json).
     #[arg(long, value_name = "DIR")]
     save_predictions: Option<PathBuf>,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let overrides = Overrides { device: cli.device, data_root: cli.data_root, ..Overrides::default() };
-    let (evaluation, clouds, predictions) = evaluate_checkpoint(&cli.checkpoint, cli.config.as_deref(), &overrides, cli.split)?;
+    let evaluation = evaluate_checkpoint(&cli.checkpoint, cli.config.as_deref(), &overrides, cli.split)?;
     println!(
-        "{} on {:?} ({} clouds), device {}",
-        evaluation.checkpoint, evaluation.split, evaluation.clouds, evaluation.device
+        "{} ({}) on {:?}: {} examples, device {}, {} parameters ({:.2} MB)",
+        evaluation.checkpoint,
+        evaluation.experiment,
+        evaluation.split,
+        evaluation.examples,
+        evaluation.device,
+        evaluation.parameters,
+        evaluation.megabytes
     );
-    print!("{}", evaluation.metrics.table());
+    print!("{}", evaluation.table());
     if let Some(path) = &cli.json {
         let text = serde_json::to_string_pretty(&evaluation)?;
         write_atomically(path, text.as_bytes())?;
     }
     if let Some(dir) = &cli.save_predictions {
-        save_predictions(dir, &clouds, &predictions)?;
+        evaluation.save_predictions(dir)?;
         println!("predictions written to {}", dir.display());
     }
     Ok(())

@@ -109,8 +109,8 @@ fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &Checker) 
             }
             DatasetSpec::S3dis { root, .. }
             | DatasetSpec::SemanticKitti { root, .. }
-            | DatasetSpec::ModelNet40 { root }
-            | DatasetSpec::SceneFlow { root } => *root = data_root.clone(),
+            | DatasetSpec::ModelNet40 { root, .. }
+            | DatasetSpec::SceneFlow { root, .. } => *root = data_root.clone(),
         }
     }
     Ok(())
@@ -145,7 +145,7 @@ impl Checker<'_> {
         if let Some((field, message)) = spec.augmentation.problem() {
             return Err(self.invalid(&["augmentation", field], &format!("augmentation.{field}"), message));
         }
-        self.validate_model(&spec.model)?;
+        self.validate_model(spec)?;
         self.validate_dataset(&spec.dataset)
     }
 
@@ -216,19 +216,67 @@ impl Checker<'_> {
         }
     }
 
-    fn validate_model(&self, model: &ModelSpec) -> Result<(), ConfigError> {
+    fn validate_model(&self, spec: &ExperimentFile) -> Result<(), ConfigError> {
+        let model = &spec.model;
+        let (model_task, data_task) = (model.task(), spec.dataset.task());
+        self.require(model_task == data_task, &["model"], || {
+            format!("{} is a {model_task} network but the dataset is a {data_task} dataset", model.name())
+        })?;
+        let positive = |keys: &[&str], v: usize| self.require(v >= 1, keys, || format!("must be at least 1, got {v}"));
+        let widths = |keys: &[&str], w: &Vec<usize>| {
+            self.require(!w.is_empty() && w.iter().all(|v| *v >= 1), keys, || format!("must list at least one positive width, got {w:?}"))
+        };
         match model {
             ModelSpec::IndoorPccn { layers, hidden, last, kernel_hidden, .. } => {
-                self.require(*layers >= 1, &["model", "layers"], || format!("must be at least 1, got {layers}"))?;
-                self.require(*hidden >= 1, &["model", "hidden"], || format!("must be at least 1, got {hidden}"))?;
-                self.require(*last >= 1, &["model", "last"], || format!("must be at least 1, got {last}"))?;
-                self.require(
-                    !kernel_hidden.is_empty() && kernel_hidden.iter().all(|w| *w >= 1),
-                    &["model", "kernel_hidden"],
-                    || format!("must list at least one positive width, got {kernel_hidden:?}"),
-                )
+                positive(&["model", "layers"], *layers)?;
+                positive(&["model", "hidden"], *hidden)?;
+                positive(&["model", "last"], *last)?;
+                widths(&["model", "kernel_hidden"], kernel_hidden)
+            }
+            ModelSpec::DrivingPccn { layers, hidden, kernel_hidden } | ModelSpec::FlowNet { layers, hidden, kernel_hidden, .. } => {
+                positive(&["model", "layers"], *layers)?;
+                positive(&["model", "hidden"], *hidden)?;
+                widths(&["model", "kernel_hidden"], kernel_hidden)?;
+                match model {
+                    ModelSpec::FlowNet { fcn, .. } => self.validate_fcn(fcn, &["model", "fcn"]),
+                    _ => Ok(()),
+                }
+            }
+            ModelSpec::VoxelFcn { fcn } => self.validate_fcn(fcn, &["model"]),
+            ModelSpec::FcnPccn { fcn, layers, hidden, kernel_hidden, .. } => {
+                positive(&["model", "layers"], *layers)?;
+                positive(&["model", "hidden"], *hidden)?;
+                widths(&["model", "kernel_hidden"], kernel_hidden)?;
+                self.validate_fcn(fcn, &["model", "fcn"])
+            }
+            ModelSpec::PointNet { local, global, head } => {
+                self.require(local.iter().all(|v| *v >= 1), &["model", "local"], || format!("widths must be positive, got {local:?}"))?;
+                widths(&["model", "global"], global)?;
+                self.require(head.iter().all(|v| *v >= 1), &["model", "head"], || format!("widths must be positive, got {head:?}"))
+            }
+            ModelSpec::ShapeClassifier { widths: w, fc_hidden, kernel_hidden } => {
+                widths(&["model", "widths"], w)?;
+                positive(&["model", "fc_hidden"], *fc_hidden)?;
+                widths(&["model", "kernel_hidden"], kernel_hidden)
             }
         }
+    }
+
+    fn validate_fcn(&self, fcn: &crate::config::VoxelFcnSpec, at: &[&str]) -> Result<(), ConfigError> {
+        let key = |k: &'static str| -> Vec<&str> { at.iter().copied().chain([k]).collect() };
+        if let Some(problem) = fcn.grid.problem() {
+            return Err(self.invalid(&key("grid"), &key("grid").join("."), problem));
+        }
+        let b = &fcn.backbone;
+        self.require(b.blocks.len() == b.widths.len() && b.widths.len() == b.strides.len(), &key("backbone"), || {
+            format!("blocks {:?}, widths {:?} and strides {:?} need one entry per stage", b.blocks, b.widths, b.strides)
+        })?;
+        self.require(
+            b.stem_channels >= 1 && b.stem_stride >= 1 && b.widths.iter().chain(&b.strides).all(|v| *v >= 1),
+            &key("backbone"),
+            || "channels, widths and strides must be at least 1".to_string(),
+        )?;
+        self.require(fcn.hidden >= 1, &key("hidden"), || format!("must be at least 1, got {}", fcn.hidden))
     }
 
     fn validate_dataset(&self, dataset: &DatasetSpec) -> Result<(), ConfigError> {
@@ -241,7 +289,10 @@ impl Checker<'_> {
                     format!("must be at least 64, got {points_per_room}")
                 })
             }
-            DatasetSpec::S3dis { root, test_area, points_per_cloud, .. } => {
+            DatasetSpec::S3dis { root, test_area, points_per_cloud, test_area_cut, .. } => {
+                self.require(test_area_cut.is_none_or(|f| f > 0.0 && f < 1.0), &["dataset", "test_area_cut"], || {
+                    format!("must be a fraction strictly between 0 and 1, got {test_area_cut:?}")
+                })?;
                 self.require((1..=6).contains(test_area), &["dataset", "test_area"], || {
                     format!("S3DIS has areas 1 to 6, got {test_area}")
                 })?;
@@ -266,18 +317,35 @@ impl Checker<'_> {
                 "the SemanticKITTI site (labels) and the KITTI odometry benchmark (velodyne scans)",
             )
             }
-            DatasetSpec::ModelNet40 { root } => self.data_folder(
+            DatasetSpec::ModelNet40 { root, points, train_samples, test_samples } => {
+                self.require(*points >= 16, &["dataset", "points"], || format!("must be at least 16, got {points}"))?;
+                for (name, count) in [("train_samples", train_samples), ("test_samples", test_samples)] {
+                    self.require(*count >= 1, &["dataset", name], || format!("must be at least 1, got {count}"))?;
+                }
+                self.data_folder(
                 root,
                 |r| std::fs::read_dir(r).map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().join("train").is_dir()))).unwrap_or(false),
                 "one folder per class, each with train/ and test/ holding <class>_NNNN.off",
                 "the Princeton ModelNet site, ModelNet40.zip",
-            ),
-            DatasetSpec::SceneFlow { root } => self.data_folder(
+            )
+            }
+            DatasetSpec::SceneFlow { root, test, test_pairs, points_per_frame } => {
+                self.require(*points_per_frame >= 64, &["dataset", "points_per_frame"], || {
+                    format!("must be at least 64, got {points_per_frame}")
+                })?;
+                self.require(test.is_none() || test_pairs.is_none(), &["dataset", "test_pairs"], || {
+                    "give either a test folder or test_pairs, not both".to_string()
+                })?;
+                self.require(test_pairs.is_none_or(|n| n >= 1), &["dataset", "test_pairs"], || {
+                    "must hold out at least 1 pair".to_string()
+                })?;
+                self.data_folder(
                 root,
                 |r| std::fs::read_dir(r).map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().join("pc1.npy").is_file()))).unwrap_or(false),
                 "one folder per pair holding pc1.npy and pc2.npy (float32 [N, 3])",
                 "HPLFlowNet's preprocessing scripts run on FlyingThings3D or KITTI scene flow",
-            ),
+            )
+            }
         }
     }
 

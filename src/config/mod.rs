@@ -8,5 +8,6 @@ mod spec;
 pub use checked::{Experiment, Overrides};
 pub use config_error::ConfigError;
 pub use spec::{
-    AdamSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, LrSchedule, ModelSpec, ScanRange, TrainingSpec,
+    AdamSpec, BackboneSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, LrSchedule, ModelSpec, ScanRange, Task,
+    TrainingSpec, VoxelFcnSpec,
 };

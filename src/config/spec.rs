@@ -72,6 +72,11 @@ pub enum DatasetSpec {
         /// Where parsed rooms are cached (default `checkpoints/cache/s3dis`).
         #[serde(default)]
         cache: Option<PathBuf>,
+        /// Cut every test-area room across x: this fraction of its length (the low-x side)
+        /// joins training and the rest is the test set. For samples with a single test room;
+        /// the paper's protocol (whole Area 5 held out) is `None`.
+        #[serde(default)]
+        test_area_cut: Option<f32>,
     },
     /// SemanticKITTI: `sequences/NN/{velodyne,labels}`.
     SemanticKitti {
@@ -101,11 +106,31 @@ pub enum DatasetSpec {
     ModelNet40 {
         /// The folder holding one subfolder per class.
         root: PathBuf,
+        /// Surface points sampled per mesh.
+        #[serde(default = "default_shape_points")]
+        points: usize,
+        /// Independent samplings of every training mesh (more than 1 multiplies a small
+        /// training set; each is augmented separately).
+        #[serde(default = "one")]
+        train_samples: usize,
+        /// Independent samplings of every test mesh, each classified on its own.
+        #[serde(default = "one")]
+        test_samples: usize,
     },
     /// Scene flow pairs as preprocessed by HPLFlowNet, `<id>/pc1.npy` and `pc2.npy`.
     SceneFlow {
-        /// The folder holding one subfolder per pair.
+        /// The folder holding one subfolder per pair (HPLFlowNet's `train`).
         root: PathBuf,
+        /// The folder of held-out pairs (HPLFlowNet's `val`); default: `val` beside `root`.
+        #[serde(default)]
+        test: Option<PathBuf>,
+        /// Instead of a test folder, hold out the last this many pairs of `root` (in name order).
+        #[serde(default)]
+        test_pairs: Option<usize>,
+        /// Points drawn from each frame, independently in the two frames (as HPLFlowNet does),
+        /// so no point of the second frame is the exact image of one of the first.
+        #[serde(default = "default_scan_points")]
+        points_per_frame: usize,
     },
 }
 
@@ -174,6 +199,10 @@ fn default_scan_points() -> usize {
     16384
 }
 
+fn default_shape_points() -> usize {
+    2048
+}
+
 fn default_points_per_cloud() -> usize {
     4096
 }
@@ -202,6 +231,116 @@ pub enum ModelSpec {
         #[serde(default)]
         residual: bool,
     },
+    /// The paper's driving network: residual continuous convolutions (16 in the paper), batch
+    /// norm, ReLU, a fully connected layer to the classes.
+    DrivingPccn {
+        /// Residual continuous convolution layers.
+        layers: usize,
+        /// Features of every layer.
+        hidden: usize,
+        /// Hidden widths of each layer's kernel MLP.
+        kernel_hidden: Vec<usize>,
+    },
+    /// The 3D-FCN baseline over an occupancy grid.
+    VoxelFcn {
+        /// The grid, the backbone and the head.
+        fcn: VoxelFcnSpec,
+    },
+    /// The 3D-FCN's features refined by residual continuous convolutions (7 in the paper).
+    FcnPccn {
+        /// The 3D-FCN part (same fields as `VoxelFcn`).
+        fcn: VoxelFcnSpec,
+        /// Residual continuous convolution layers.
+        layers: usize,
+        /// Features of every continuous convolution layer.
+        hidden: usize,
+        /// Hidden widths of each layer's kernel MLP.
+        kernel_hidden: Vec<usize>,
+        /// A trained 3D-FCN (run folder or checkpoint) whose weights start the 3D-FCN part, as
+        /// in the paper; `None` starts from random weights.
+        #[serde(default)]
+        init_from: Option<PathBuf>,
+    },
+    /// PointNet for segmentation, without the input transform.
+    PointNet {
+        /// Widths of the local per-point MLP (`[64, 64]`).
+        local: Vec<usize>,
+        /// Widths before the max pool (`[64, 128, 1024]`).
+        global: Vec<usize>,
+        /// Widths of the segmentation MLP (`[512, 256, 128]`).
+        head: Vec<usize>,
+    },
+    /// The lidar flow network: a 3D-FCN over both frames and a polishing network of residual
+    /// continuous convolutions without ReLU, every layer supervised.
+    FlowNet {
+        /// The 3D-FCN over the two frames' occupancy.
+        fcn: VoxelFcnSpec,
+        /// Polishing layers (7 in the paper).
+        layers: usize,
+        /// Features of every continuous convolution layer.
+        hidden: usize,
+        /// Hidden widths of each layer's kernel MLP.
+        kernel_hidden: Vec<usize>,
+    },
+    /// The ModelNet40 classifier: continuous convolutions, a global max pool, two fully
+    /// connected layers.
+    ShapeClassifier {
+        /// Widths of the continuous convolution layers (`[32, 32, 32, 32, 32, 32, 128, 512]`).
+        widths: Vec<usize>,
+        /// Width of the hidden fully connected layer.
+        fc_hidden: usize,
+        /// Hidden widths of each layer's kernel MLP.
+        kernel_hidden: Vec<usize>,
+    },
+}
+
+/// A 3D-FCN: the grid it reads, its ResNet backbone and its fully convolutional head.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VoxelFcnSpec {
+    /// The occupancy grid (the paper: 0.2 m voxels over 160 m x 80 m x 6.4 m).
+    pub grid: crate::geometry::VoxelGrid,
+    /// The ResNet backbone.
+    #[serde(default)]
+    pub backbone: BackboneSpec,
+    /// Width of the first fully convolutional layer.
+    #[serde(default = "default_fcn_hidden")]
+    pub hidden: usize,
+}
+
+fn default_fcn_hidden() -> usize {
+    256
+}
+
+/// A 3D ResNet; the defaults are ResNet-50's stages.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BackboneSpec {
+    /// Channels of the stem convolution.
+    pub stem_channels: usize,
+    /// Stride of the stem convolution.
+    pub stem_stride: usize,
+    /// Blocks per stage.
+    pub blocks: Vec<usize>,
+    /// Width of each stage.
+    pub widths: Vec<usize>,
+    /// Stride of each stage's first block.
+    pub strides: Vec<usize>,
+    /// Bottleneck blocks (ResNet-50) instead of basic ones (ResNet-18/34).
+    pub bottleneck: bool,
+}
+
+impl Default for BackboneSpec {
+    fn default() -> Self {
+        BackboneSpec {
+            stem_channels: 64,
+            stem_stride: 2,
+            blocks: vec![3, 4, 6, 3],
+            widths: vec![64, 128, 256, 512],
+            strides: vec![1, 2, 2, 2],
+            bottleneck: true,
+        }
+    }
 }
 
 /// Optimisation and checkpointing.
@@ -302,4 +441,60 @@ pub enum ClassWeights {
     InverseLogFrequency,
     /// One weight per class, in class order.
     Given(Vec<f32>),
+}
+
+/// What a network computes, and so which datasets it can train on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Task {
+    /// A class per point.
+    Segmentation,
+    /// A class per shape.
+    Classification,
+    /// A motion vector per point of the first of two frames.
+    Flow,
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Task::Segmentation => "segmentation",
+            Task::Classification => "classification",
+            Task::Flow => "flow",
+        })
+    }
+}
+
+impl ModelSpec {
+    /// The task of the network.
+    pub fn task(&self) -> Task {
+        match self {
+            ModelSpec::ShapeClassifier { .. } => Task::Classification,
+            ModelSpec::FlowNet { .. } => Task::Flow,
+            _ => Task::Segmentation,
+        }
+    }
+
+    /// The variant's name as written in experiment files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ModelSpec::IndoorPccn { .. } => "IndoorPccn",
+            ModelSpec::DrivingPccn { .. } => "DrivingPccn",
+            ModelSpec::VoxelFcn { .. } => "VoxelFcn",
+            ModelSpec::FcnPccn { .. } => "FcnPccn",
+            ModelSpec::PointNet { .. } => "PointNet",
+            ModelSpec::FlowNet { .. } => "FlowNet",
+            ModelSpec::ShapeClassifier { .. } => "ShapeClassifier",
+        }
+    }
+}
+
+impl DatasetSpec {
+    /// The task the dataset's labels are for.
+    pub fn task(&self) -> Task {
+        match self {
+            DatasetSpec::ModelNet40 { .. } => Task::Classification,
+            DatasetSpec::SceneFlow { .. } => Task::Flow,
+            _ => Task::Segmentation,
+        }
+    }
 }

@@ -2,7 +2,9 @@
 //! indoor rooms of the embedded demo, and readers of the real datasets' files.
 
 mod augmentation;
+mod flow_batch;
 mod flow_dataset;
+mod flow_splits;
 mod indoor_classes;
 mod kitti_poses;
 mod kitti_tracking;
@@ -13,11 +15,15 @@ mod s3dis_cache;
 mod scene_flow;
 mod segmentation_batch;
 mod semantic_kitti;
+mod shape_splits;
 mod splits;
 mod synthetic_rooms;
+mod voxel_input;
 
 pub use augmentation::{AugmentationSpec, augment};
+pub use flow_batch::FlowBatch;
 pub use flow_dataset::load_flow_pairs;
+pub use flow_splits::{FlowSample, FlowSplits, flow_sample, load_flow};
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
 pub use kitti_tracking::{TrackingCalib, Tracklet, ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};
@@ -28,5 +34,7 @@ pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
 pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
 pub use segmentation_batch::{FullCloud, SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
+pub use shape_splits::{ShapeSplits, load_shapes, shape_classes};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
 pub use synthetic_rooms::{RoomGenerator, generate_rooms};
+pub use voxel_input::VoxelInput;

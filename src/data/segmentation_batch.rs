@@ -104,6 +104,8 @@ pub struct SegmentationBatch {
     pub neighbors: NeighborTensors,
     /// `clouds + 1` point offsets.
     pub offsets: Vec<usize>,
+    /// Occupancy volumes, for the voxel networks (see [`SegmentationBatch::with_voxels`]).
+    pub voxels: Option<super::VoxelInput>,
 }
 
 impl SegmentationBatch {
@@ -143,6 +145,16 @@ impl SegmentationBatch {
             labels: Tensor::from_data(TensorData::new(labels, [n]), device),
             neighbors: NeighborTensors::new(&merged, device),
             offsets,
+            voxels: None,
         }
+    }
+
+    /// The batch with the occupancy volume of every cloud in `grid` added, its points located in
+    /// a volume `stride` times coarser (what a voxel network's output is).
+    pub fn with_voxels(mut self, clouds: &[(&SegmentationCloud, &Neighborhood)], grid: &crate::geometry::VoxelGrid, stride: usize, device: &Device) -> Self {
+        let frames: Vec<Vec<&[f32]>> = clouds.iter().map(|(c, _)| vec![c.positions.as_slice()]).collect();
+        let points: Vec<&[f32]> = clouds.iter().map(|(c, _)| c.positions.as_slice()).collect();
+        self.voxels = Some(super::VoxelInput::new(grid, &frames, &points, stride, device));
+        self
     }
 }

@@ -69,7 +69,7 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                 class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect(),
             })
         }
-        DatasetSpec::S3dis { root, test_area, points_per_cloud, skip_bad_lines, cache } => {
+        DatasetSpec::S3dis { root, test_area, points_per_cloud, skip_bad_lines, cache, test_area_cut } => {
             let cache = cache.clone().unwrap_or_else(|| PathBuf::from("checkpoints/cache/s3dis"));
             let (mut train, mut test) = (Vec::new(), Vec::new());
             for area in sorted_entries(root)?.into_iter().filter(|p| p.is_dir()) {
@@ -90,14 +90,21 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                         );
                     }
                     let seed = train.len() as u64 + test.len() as u64 + 1;
-                    let cloud = s3dis_cloud(&parsed, *points_per_cloud, seed)?;
-                    if is_test { test.push(cloud) } else { train.push(cloud) }
+                    match (is_test, test_area_cut) {
+                        (true, Some(fraction)) => {
+                            let (kept, held_out) = cut_room(&parsed, *fraction);
+                            train.push(s3dis_cloud(&kept, *points_per_cloud, seed)?);
+                            test.push(s3dis_cloud(&held_out, *points_per_cloud, seed + 1000)?);
+                        }
+                        (true, None) => test.push(s3dis_cloud(&parsed, *points_per_cloud, seed)?),
+                        (false, _) => train.push(s3dis_cloud(&parsed, *points_per_cloud, seed)?),
+                    }
                 }
             }
             if train.is_empty() || test.is_empty() {
                 return Err(PccnError::format(
                     root,
-                    format!("needs rooms in Area_{test_area} (test) and in at least one other area (training)"),
+                    format!("needs rooms in Area_{test_area} (test) and in at least one other area (training), or test_area_cut"),
                 ));
             }
             Ok(SegmentationSplits { train, val: vec![], test, class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect() })
@@ -137,15 +144,13 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
             })
         }
         other => Err(PccnError::Unsupported(format!(
-            "{}: training on {} is not available in this version of pccn: its loader is not written yet",
+            "{}: {} is a {} dataset, not a segmentation dataset",
             experiment.path().display(),
             match other {
-                DatasetSpec::S3dis { .. } => unreachable!(),
-                DatasetSpec::SemanticKitti { .. } => unreachable!(),
                 DatasetSpec::ModelNet40 { .. } => "ModelNet40",
-                DatasetSpec::SceneFlow { .. } => "scene flow",
-                DatasetSpec::SyntheticRooms { .. } => unreachable!(),
-            }
+                _ => "scene flow",
+            },
+            other.task()
         ))),
     }
 }
@@ -158,8 +163,8 @@ pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
         DatasetSpec::SyntheticRooms { .. } => describe_segmentation(&load_segmentation(experiment)?),
         DatasetSpec::SemanticKitti { root, class_map, .. } => describe_semantic_kitti(root, &class_map.class_map())?,
         DatasetSpec::S3dis { root, test_area, .. } => describe_s3dis(root, *test_area)?,
-        DatasetSpec::ModelNet40 { root } => describe_modelnet(root)?,
-        DatasetSpec::SceneFlow { root } => describe_scene_flow(root)?,
+        DatasetSpec::ModelNet40 { root, .. } => describe_modelnet(root)?,
+        DatasetSpec::SceneFlow { root, .. } => describe_scene_flow(root)?,
     };
     Ok(header + &body)
 }
@@ -274,6 +279,25 @@ fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
     }
     order.truncate(take);
     order
+}
+
+/// A room cut across x: the points below `min_x + fraction * length` (named `<room>_train`) and
+/// the rest (`<room>_test`).
+fn cut_room(room: &S3disRoom, fraction: f32) -> (S3disRoom, S3disRoom) {
+    let xs = room.positions.chunks_exact(3).map(|p| p[0]);
+    let (lo, hi) = xs.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    let at = lo + fraction * (hi - lo);
+    let part = |keep: &dyn Fn(f32) -> bool, suffix: &str| {
+        let picked: Vec<usize> = (0..room.labels.len()).filter(|&i| keep(room.positions[i * 3])).collect();
+        S3disRoom {
+            name: format!("{}_{suffix}", room.name),
+            positions: picked.iter().flat_map(|&i| room.positions[i * 3..i * 3 + 3].to_vec()).collect(),
+            colours: picked.iter().flat_map(|&i| room.colours[i * 3..i * 3 + 3].to_vec()).collect(),
+            labels: picked.iter().map(|&i| room.labels[i]).collect(),
+            skipped: vec![],
+        }
+    };
+    (part(&|x| x < at, "train"), part(&|x| x >= at, "test"))
 }
 
 /// A room as the network sees it: `points` of its points drawn at random (all of them when it

@@ -1,30 +1,21 @@
 //! The networks, one per file: a config and a module each, no loss, no optimizer.
 
+mod build;
+mod driving_pccn;
+mod fcn_pccn;
+mod flow_net;
 mod indoor_pccn;
+mod modelnet_classifier;
+mod pointnet;
+mod segmentation_net;
+mod voxel_fcn;
 
+pub use build::{build_classifier, build_flow_model, build_segmentation_model, model_grid, model_size};
+pub use driving_pccn::{DrivingPccn, DrivingPccnConfig};
+pub use fcn_pccn::{FcnPccn, FcnPccnConfig};
+pub use flow_net::{FlowNet, FlowNetConfig};
 pub use indoor_pccn::{IndoorPccn, IndoorPccnConfig};
-
-use burn::module::Module;
-
-/// Parameter count and size in MB (f32 parameters, 10^6 bytes) of a module.
-pub fn model_size<M: Module>(model: &M) -> (usize, f64) {
-    let params = model.num_params();
-    (params, params as f64 * 4.0 / 1e6)
-}
-
-use burn::tensor::Device;
-
-use crate::config::ModelSpec;
-
-/// Builds the network an experiment names, for `in_features` inputs and `classes` outputs.
-pub fn build_segmentation_model(spec: &ModelSpec, in_features: usize, classes: usize, device: &Device) -> IndoorPccn {
-    match spec {
-        ModelSpec::IndoorPccn { layers, hidden, last, kernel_hidden, residual } => IndoorPccnConfig::new(in_features, classes)
-            .with_layers(*layers)
-            .with_hidden(*hidden)
-            .with_last(*last)
-            .with_kernel_hidden(kernel_hidden.clone())
-            .with_residual(*residual)
-            .init(device),
-    }
-}
+pub use modelnet_classifier::{ShapeClassifier, ShapeClassifierConfig};
+pub use pointnet::{PointNetSegmentation, PointNetSegmentationConfig, PointwiseLayer};
+pub use segmentation_net::SegmentationNet;
+pub use voxel_fcn::{VoxelFcn, VoxelFcnConfig, VoxelFeatures};

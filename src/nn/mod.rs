@@ -6,11 +6,15 @@ mod global_pool;
 mod kernel_mlp;
 mod long_axis;
 mod neighbor_tensors;
+mod point_sampler;
 mod residual_block;
+mod resnet3d;
 
 pub use continuous_conv::{ContinuousConv, ContinuousConvConfig, KernelForm};
 pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
 pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows};
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
 pub use neighbor_tensors::NeighborTensors;
+pub use point_sampler::PointSampler;
 pub use residual_block::{ResidualBlock, ResidualBlockConfig};
+pub use resnet3d::{ResBlock3d, ResNet3d, ResNet3dConfig};

@@ -38,12 +38,10 @@ pub struct EpochRecord {
     pub learning_rate: f64,
     /// Mean training loss over the epoch's batches.
     pub train_loss: f64,
-    /// Validation mIoU, mAcc and point accuracy (`None` when undefined).
-    pub val_miou: Option<f64>,
-    /// Validation mean class accuracy.
-    pub val_macc: Option<f64>,
-    /// Validation point accuracy.
-    pub val_point_acc: Option<f64>,
+    /// Validation metrics by name (`val_miou`, `val_macc`, `val_point_acc` for segmentation);
+    /// empty without a validation split, and undefined metrics are left out.
+    #[serde(flatten)]
+    pub validation: std::collections::BTreeMap<String, f64>,
     /// Wall time of the epoch, training and validation.
     pub seconds: f64,
     /// Training points per second.
@@ -56,6 +54,7 @@ pub struct BestRecord {
     /// Folder name under `checkpoints/`.
     pub checkpoint: String,
     /// The metric compared (`val_miou`).
+    /// Lower is better for error metrics; the task decides.
     pub metric: String,
     /// Its value.
     pub value: f64,

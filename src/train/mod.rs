@@ -1,13 +1,19 @@
 //! Training: the loop, the loss, the learning-rate schedule, checkpoints and exact resume.
 
 mod checkpoint;
+mod classification_task;
+mod flow_task;
 mod loss;
 mod progress;
 mod schedule;
+mod segmentation_task;
+mod task;
 mod trainer;
 
 pub use checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState};
 pub use loss::{class_weights, cross_entropy};
 pub use progress::Progress;
 pub use schedule::learning_rate;
+pub use flow_task::multi_layer_mse;
+pub use task::{TrainingTask, Validation};
 pub use trainer::{TrainError, TrainOptions, TrainSummary, train};

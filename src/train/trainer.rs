@@ -7,21 +7,19 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Tensor, TensorData};
 
 use super::checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState, data_order_seed};
-use super::loss::{class_weights, cross_entropy};
+use super::classification_task::ClassificationTask;
+use super::flow_task::FlowTask;
 use super::progress::Progress;
 use super::schedule::learning_rate;
-use crate::config::Experiment;
-use crate::data::{SegmentationBatch, SegmentationCloud, augment, cloud_neighborhoods, label_histogram, load_segmentation};
+use super::segmentation_task::SegmentationTask;
+use super::task::TrainingTask;
+use crate::config::{Experiment, Task};
 use crate::error::{PccnError, Result};
-use crate::eval::{confusion, predict_segmentation};
-use crate::geometry::Neighborhood;
 use crate::io::write_atomically;
-use crate::models::{IndoorPccn, build_segmentation_model, model_size};
+use crate::models::model_size;
 use crate::rng::SplitMix64;
-
 /// How to start.
 #[derive(Clone, Debug, Default)]
 pub struct TrainOptions {
@@ -61,6 +59,14 @@ pub enum TrainError {
 
 /// Trains the experiment's model on its dataset, writing checkpoints into its run folder.
 pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSummary, TrainError> {
+    match experiment.spec().model.task() {
+        Task::Segmentation => run(experiment, options, SegmentationTask::load(experiment)?),
+        Task::Classification => run(experiment, options, ClassificationTask::load(experiment)?),
+        Task::Flow => run(experiment, options, FlowTask::load(experiment)?),
+    }
+}
+
+fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T) -> Result<TrainSummary, TrainError> {
     let spec = experiment.spec();
     let t = &spec.training;
     let run_dir = experiment.run_dir();
@@ -74,15 +80,10 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
     }
     std::fs::create_dir_all(&run_dir).map_err(|e| PccnError::io(&run_dir, e))?;
 
-    let splits = load_segmentation(experiment)?;
-    let train_neighbors = cloud_neighborhoods(&splits.train, spec.neighbors)?;
-    let val_neighbors = cloud_neighborhoods(&splits.val, spec.neighbors)?;
-    let classes = experiment.classes();
-
     let device = spec.device.autodiff_device();
     let inference_device = spec.device.device();
     device.seed(t.seed);
-    let mut model = build_segmentation_model(&spec.model, splits.feature_dim(), classes, &device);
+    let mut model = task.build(&device)?;
     let mut optimizer = adam(experiment);
     let mut state = TrainingState {
         epoch: 0,
@@ -109,44 +110,26 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
     }
     write_atomically(&run_dir.join("experiment.ron"), experiment.to_ron().as_bytes())?;
 
-    let histogram = label_histogram(&splits.train, classes);
-    let weights = class_weights(&t.class_weights, &histogram)
-        .map(|w| Tensor::<1>::from_data(TensorData::new(w, [classes]), &device));
     let (parameters, megabytes) = model_size(&model);
     let progress = Progress::new(t.epochs, state.epoch, options.quiet);
     progress.println(&format!(
-        "training {} on {}: {parameters} parameters ({megabytes:.2} MB), {} training clouds, run folder {}",
+        "training {} ({}) on {}: {parameters} parameters ({megabytes:.2} MB), {}, run folder {}",
         spec.name,
+        spec.model.name(),
         spec.device,
-        splits.train.len(),
+        task.describe(),
         run_dir.display()
     ));
 
     for epoch in state.epoch..t.epochs {
         let started = Instant::now();
         let lr = learning_rate(&t.schedule, t.learning_rate, epoch, t.epochs);
-        let order = shuffled(splits.train.len(), data_order_seed(t.seed, epoch));
+        let order = shuffled(task.train_len(), data_order_seed(t.seed, epoch));
         let batches: Vec<&[usize]> = order.chunks(t.batch_size).collect();
         progress.start_epoch(batches.len());
         let (mut loss_sum, mut points) = (0.0f64, 0usize);
         for (b, batch_indices) in batches.iter().enumerate() {
-            let batch = if spec.augmentation.is_identity() {
-                let pairs: Vec<(&SegmentationCloud, &Neighborhood)> =
-                    batch_indices.iter().map(|&i| (&splits.train[i], &train_neighbors[i])).collect();
-                SegmentationBatch::new(&pairs, classes, &device)
-            } else {
-                // A fresh augmentation of every cloud, drawn from (seed, epoch, cloud), and its
-                // neighbourhood: the positions moved.
-                let clouds: Vec<SegmentationCloud> = batch_indices
-                    .iter()
-                    .map(|&i| augment(&splits.train[i], &spec.augmentation, augmentation_seed(t.seed, epoch, i)))
-                    .collect();
-                let neighbors = cloud_neighborhoods(&clouds, spec.neighbors)?;
-                let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = clouds.iter().zip(&neighbors).collect();
-                SegmentationBatch::new(&pairs, classes, &device)
-            };
-            let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
-            let loss = cross_entropy(logits, batch.labels, weights.clone(), batch.labelled);
+            let (loss, batch_points) = task.loss(&model, batch_indices, epoch, &device)?;
             let value: f32 = loss.clone().into_scalar();
             if !value.is_finite() {
                 progress.finish();
@@ -156,41 +139,34 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
             model = optimizer.step(lr, model, grads);
             state.step += 1;
             loss_sum += value as f64;
-            points += batch.offsets.last().copied().unwrap_or(0);
+            points += batch_points;
             progress.batch(loss_sum / (b + 1) as f64, points as f64 / started.elapsed().as_secs_f64());
         }
         let train_seconds = started.elapsed().as_secs_f64();
 
-        let valid_model: IndoorPccn = model.valid();
-        let predictions = predict_segmentation(&valid_model, &splits.val, &val_neighbors, t.batch_size, &inference_device);
-        let matrix = confusion(&splits.val, &predictions, classes);
+        let validation = task.validate(&model.valid(), &inference_device);
         let record = EpochRecord {
             epoch: epoch + 1,
             step: state.step,
             learning_rate: lr,
-            train_loss: loss_sum / batches.len() as f64,
-            val_miou: matrix.mean_iou(),
-            val_macc: matrix.mean_accuracy(),
-            val_point_acc: matrix.point_accuracy(),
+            train_loss: loss_sum / batches.len().max(1) as f64,
+            validation: validation.as_ref().map(|v| v.metrics.iter().map(|(k, v)| (k.to_string(), *v)).collect()).unwrap_or_default(),
             seconds: started.elapsed().as_secs_f64(),
             points_per_second: points as f64 / train_seconds,
         };
         state.epoch = epoch + 1;
-        let is_best = match (&state.best, record.val_miou) {
+        let score = validation.as_ref().and_then(|v| v.score);
+        let is_best = match (&state.best, score) {
             (_, None) => false,
             (None, Some(_)) => true,
-            (Some(best), Some(v)) => v > best.value,
+            (Some(best), Some((_, v, higher))) => if higher { v > best.value } else { v < best.value },
         };
         let due = (epoch + 1) % t.checkpoint_every == 0 || epoch + 1 == t.epochs;
-        if is_best && due {
-            state.best = Some(BestRecord {
-                checkpoint: format!("epoch-{:04}", epoch + 1),
-                metric: "val_miou".into(),
-                value: record.val_miou.unwrap_or_default(),
-                epoch: epoch + 1,
-            });
+        if let (true, true, Some((metric, value, _))) = (is_best, due, score) {
+            state.best = Some(BestRecord { checkpoint: format!("epoch-{:04}", epoch + 1), metric: metric.into(), value, epoch: epoch + 1 });
         }
-        progress.end_epoch(&epoch_line(&record, t.epochs));
+        let summary = validation.map_or_else(|| "no validation split".to_string(), |v| v.summary);
+        progress.end_epoch(&epoch_line(&record, t.epochs, &summary));
         state.history.push(record);
         if due {
             last_checkpoint = Some(store.save(&model, &optimizer, &state, t.keep_last)?);
@@ -213,11 +189,6 @@ fn adam(experiment: &Experiment) -> ModuleOptimizer {
         .init()
 }
 
-/// The seed of cloud `cloud`'s augmentation in epoch `epoch`.
-fn augmentation_seed(seed: u64, epoch: usize, cloud: usize) -> u64 {
-    data_order_seed(seed, epoch) ^ (cloud as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-}
-
 /// `0..n` in a random order drawn from `seed` (Fisher-Yates).
 fn shuffled(n: usize, seed: u64) -> Vec<usize> {
     let mut rng = SplitMix64::new(seed);
@@ -228,19 +199,10 @@ fn shuffled(n: usize, seed: u64) -> Vec<usize> {
     order
 }
 
-fn epoch_line(r: &EpochRecord, epochs: usize) -> String {
-    let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2}", 100.0 * v));
+fn epoch_line(r: &EpochRecord, epochs: usize, validation: &str) -> String {
     format!(
-        "epoch {}/{epochs}  step {}  lr {:.2e}  loss {:.4}  val mIoU {}  mAcc {}  pointAcc {}  {:.1}s  {:.0} points/s",
-        r.epoch,
-        r.step,
-        r.learning_rate,
-        r.train_loss,
-        pct(r.val_miou),
-        pct(r.val_macc),
-        pct(r.val_point_acc),
-        r.seconds,
-        r.points_per_second
+        "epoch {}/{epochs}  step {}  lr {:.2e}  loss {:.4}  {validation}  {:.1}s  {:.0} points/s",
+        r.epoch, r.step, r.learning_rate, r.train_loss, r.seconds, r.points_per_second
     )
 }
 

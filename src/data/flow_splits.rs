@@ -1,0 +1,120 @@
+//! Scene-flow pairs as an experiment's training and test sets: each frame subsampled on its own,
+//! and the neighbourhoods the flow network convolves over.
+
+use super::flow_dataset::load_flow_pairs;
+use super::scene_flow::FlowPair;
+use crate::config::{DatasetSpec, Experiment};
+use crate::error::{PccnError, Result};
+use crate::geometry::{CloudBatch, NeighborWindow, Neighborhood, search_neighbors};
+use crate::rng::SplitMix64;
+
+/// One pair as the network sees it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlowSample {
+    /// The pair's folder name.
+    pub name: String,
+    /// First-frame points `[n, 3]`.
+    pub source: Vec<f32>,
+    /// Second-frame points `[m, 3]`, drawn independently of the first frame's.
+    pub target: Vec<f32>,
+    /// True flow of every first-frame point `[n, 3]`.
+    pub flow: Vec<f32>,
+    /// Neighbours of every first-frame point among the first frame.
+    pub source_neighbors: Neighborhood,
+    /// Neighbours of every first-frame point among the second frame.
+    pub cross_neighbors: Neighborhood,
+}
+
+impl FlowSample {
+    /// First-frame points.
+    pub fn len(&self) -> usize {
+        self.source.len() / 3
+    }
+
+    /// True when the first frame has no point.
+    pub fn is_empty(&self) -> bool {
+        self.source.is_empty()
+    }
+}
+
+/// The pairs of a flow experiment.
+#[derive(Clone, Debug)]
+pub struct FlowSplits {
+    /// Training pairs.
+    pub train: Vec<FlowSample>,
+    /// Held-out pairs.
+    pub test: Vec<FlowSample>,
+}
+
+impl FlowSplits {
+    /// The pairs of `split` (validation has none).
+    pub fn get(&self, split: super::Split) -> &[FlowSample] {
+        match split {
+            super::Split::Train => &self.train,
+            super::Split::Val => &[],
+            super::Split::Test => &self.test,
+        }
+    }
+}
+
+fn pick(n: usize, take: usize, rng: &mut SplitMix64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    let take = take.min(n);
+    for i in 0..take {
+        order.swap(i, i + rng.below(n - i));
+    }
+    order.truncate(take);
+    order
+}
+
+fn gather(points: &[f32], picked: &[usize]) -> Vec<f32> {
+    picked.iter().flat_map(|&i| points[i * 3..i * 3 + 3].to_vec()).collect()
+}
+
+/// A pair with `points` points drawn from each frame (independently), its neighbourhoods found.
+pub fn flow_sample(pair: &FlowPair, points: usize, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
+    let mut rng = SplitMix64::new(seed);
+    let from_source = pick(pair.len(), points, &mut rng);
+    let from_target = pick(pair.len(), points, &mut rng);
+    let source = gather(&pair.source, &from_source);
+    let target = gather(&pair.target, &from_target);
+    let flow = gather(&pair.flow, &from_source);
+    let own = CloudBatch::single(source.clone(), 3);
+    let other = CloudBatch::single(target.clone(), 3);
+    let named = |e: crate::geometry::NeighborError| PccnError::format(&pair.name, e.to_string());
+    let source_neighbors = search_neighbors(&own, &own, window).map_err(named)?;
+    let cross_neighbors = search_neighbors(&other, &own, window).map_err(named)?;
+    Ok(FlowSample { name: pair.name.clone(), source, target, flow, source_neighbors, cross_neighbors })
+}
+
+/// Loads the experiment's pairs: the training folder, and the test folder or the last
+/// `test_pairs` of the training folder.
+pub fn load_flow(experiment: &Experiment) -> Result<FlowSplits> {
+    let DatasetSpec::SceneFlow { root, test, test_pairs, points_per_frame } = &experiment.spec().dataset else {
+        return Err(PccnError::Unsupported(format!("{}: not a scene-flow experiment", experiment.path().display())));
+    };
+    let window = experiment.spec().neighbors;
+    let seed = experiment.spec().training.seed;
+    let mut train_pairs = load_flow_pairs(root)?;
+    let test_pairs = match (test, test_pairs) {
+        (_, Some(n)) => {
+            if *n >= train_pairs.len() {
+                return Err(PccnError::format(root, format!("holds {} pairs: cannot hold out {n} and train on the rest", train_pairs.len())));
+            }
+            train_pairs.split_off(train_pairs.len() - n)
+        }
+        (Some(dir), None) => load_flow_pairs(dir)?,
+        (None, None) => {
+            let dir = root.parent().map(|p| p.join("val")).unwrap_or_else(|| "val".into());
+            load_flow_pairs(&dir)?
+        }
+    };
+    let sample = |pairs: &[FlowPair], salt: u64| -> Result<Vec<FlowSample>> {
+        pairs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| flow_sample(p, *points_per_frame, window, seed ^ salt ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+            .collect()
+    };
+    Ok(FlowSplits { train: sample(&train_pairs, 1)?, test: sample(&test_pairs, 2)? })
+}

@@ -1,0 +1,71 @@
+//! Scene flow: the predicted flow of every first-frame point, EPE and outliers, and pictures.
+
+use std::path::Path;
+
+use burn::tensor::Device;
+
+use crate::data::{FlowBatch, FlowSample};
+use crate::error::{PccnError, Result};
+use crate::geometry::VoxelGrid;
+use crate::io::write_npy_f32;
+use crate::metrics::{FlowReport, flow_report};
+use crate::models::FlowNet;
+
+/// The flow predicted for every pair (`[n, 3]` each), `batch_size` pairs at a time.
+pub fn predict_flow(model: &FlowNet, pairs: &[FlowSample], batch_size: usize, grid: &VoxelGrid, device: &Device) -> Vec<Vec<f32>> {
+    let refs: Vec<&FlowSample> = pairs.iter().collect();
+    let mut out = Vec::with_capacity(pairs.len());
+    for chunk in refs.chunks(batch_size.max(1)) {
+        let batch = FlowBatch::new(chunk, grid, model.fcn.stride(), device);
+        let flows = model.forward(
+            batch.voxels.occupancy.clone(),
+            &batch.voxels.sampler,
+            batch.source.clone(),
+            batch.target.clone(),
+            &batch.source_neighbors,
+            &batch.cross_neighbors,
+        );
+        let last = flows.into_iter().last().expect("at least one polishing layer");
+        let values = last.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 data");
+        for w in batch.offsets.windows(2) {
+            out.push(values[w[0] * 3..w[1] * 3].to_vec());
+        }
+    }
+    out
+}
+
+/// EPE and outliers over every point of every pair, and the zero-flow baseline's.
+pub fn flow_metrics(pairs: &[FlowSample], predicted: &[Vec<f32>]) -> (Option<FlowReport>, Option<FlowReport>) {
+    let truth: Vec<f32> = pairs.iter().flat_map(|p| p.flow.iter().copied()).collect();
+    let predicted: Vec<f32> = predicted.iter().flatten().copied().collect();
+    (flow_report(&predicted, &truth), flow_report(&vec![0.0; truth.len()], &truth))
+}
+
+/// Writes, per pair, `<name>.flow.npy` (float32 `[n, 3]`, predicted), `<name>.flow_gt.npy`, and
+/// two bird's-eye-view pictures: `<name>.flow.png` (predicted | true flow, coloured by direction
+/// and magnitude) and `<name>.overlay.png` (the second frame, and the first frame warped by the
+/// predicted flow). The camera frame's ground plane is x (right) and z (depth), so the pictures
+/// look down the y axis.
+pub fn save_flow_predictions(dir: &Path, pairs: &[FlowSample], predicted: &[Vec<f32>]) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
+    let top_down = |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).flat_map(|p| [p[0], p[2], p[1]]).collect() };
+    for (pair, flow) in pairs.iter().zip(predicted) {
+        let n = pair.len();
+        write_npy_f32(&dir.join(format!("{}.flow.npy", pair.name)), &[n, 3], flow)?;
+        write_npy_f32(&dir.join(format!("{}.flow_gt.npy", pair.name)), &[n, 3], &pair.flow)?;
+        let source = top_down(&pair.source);
+        let scale = pair.flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[2] * f[2]).sqrt()).fold(0.0f32, f32::max).max(1e-3);
+        let fields = crate::viz::RgbImage::side_by_side(
+            &[
+                crate::viz::flow_figure(&source, &top_down(flow), scale, 800),
+                crate::viz::flow_figure(&source, &top_down(&pair.flow), scale, 800),
+            ],
+            8,
+        );
+        crate::viz::write_png(&dir.join(format!("{}.flow.png", pair.name)), &fields)?;
+        let warped: Vec<f32> = pair.source.iter().zip(flow).map(|(p, f)| p + f).collect();
+        let overlay = crate::viz::overlay_figure(&top_down(&pair.target), &top_down(&warped), 800);
+        crate::viz::write_png(&dir.join(format!("{}.overlay.png", pair.name)), &overlay)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,75 @@
+//! The paper's driving-scene segmentation network: a deep stack of residual continuous
+//! convolutions (16 in the paper) with batch norm and ReLU over xyz + intensity, and a fully
+//! connected layer to the classes.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::{Device, Tensor};
+
+use crate::nn::{ContinuousConvConfig, NeighborTensors, ResidualBlock, ResidualBlockConfig, linear_rows};
+
+/// Configuration of a [`DrivingPccn`].
+#[derive(Config, Debug)]
+pub struct DrivingPccnConfig {
+    /// Input features per point (4: xyz + intensity).
+    pub in_features: usize,
+    /// Classes to predict.
+    pub classes: usize,
+    /// Residual continuous convolution layers (16 in the paper).
+    #[config(default = 16)]
+    pub layers: usize,
+    /// Features of every layer (the paper does not give it; 32 as indoors).
+    #[config(default = 32)]
+    pub hidden: usize,
+    /// Hidden widths of each kernel MLP.
+    #[config(default = "vec![32]")]
+    pub kernel_hidden: Vec<usize>,
+}
+
+/// Per-point class scores for lidar scans.
+#[derive(Module, Debug)]
+pub struct DrivingPccn {
+    /// The residual blocks; the first projects its skip path to `hidden`.
+    pub blocks: Vec<ResidualBlock>,
+    /// `[hidden, classes]`.
+    pub head: Linear,
+}
+
+impl DrivingPccnConfig {
+    /// Builds the network.
+    pub fn init(&self, device: &Device) -> DrivingPccn {
+        assert!(self.layers >= 1, "layers must be at least 1, got {}", self.layers);
+        let blocks = (0..self.layers)
+            .map(|i| {
+                let input = if i == 0 { self.in_features } else { self.hidden };
+                let conv = ContinuousConvConfig::new(input, self.hidden).with_kernel_hidden(self.kernel_hidden.clone());
+                ResidualBlockConfig::new(conv).init(device)
+            })
+            .collect();
+        DrivingPccn { blocks, head: LinearConfig::new(self.hidden, self.classes).init(device) }
+    }
+}
+
+impl DrivingPccn {
+    /// # Shapes
+    /// - features: `[n, in_features]`, positions: `[n, 3]`, neighbors: `[n, k]`
+    /// - output: `[n, classes]` logits
+    pub fn forward(&self, features: Tensor<2>, positions: Tensor<2>, neighbors: &NeighborTensors) -> Tensor<2> {
+        let h = self.blocks.iter().fold(features, |h, block| block.forward(h, positions.clone(), neighbors));
+        linear_rows(h, self.head.weight.val(), self.head.bias.as_ref().map(|b| b.val()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sixteen_residual_layers_by_default() {
+        let model = DrivingPccnConfig::new(4, 7).init(&Device::flex());
+        assert_eq!(model.blocks.len(), 16);
+        assert!(model.blocks.iter().all(|b| b.skip));
+        assert!(model.blocks[0].projection.is_some() && model.blocks[1].projection.is_none());
+    }
+}

@@ -1,0 +1,82 @@
+//! The paper's 3D-FCN + PCCN: the 3D-FCN's feature volume carried to the points by trilinear
+//! interpolation, joined to the points' own features, and refined by residual continuous
+//! convolutions (7 in the paper) before a fully connected layer to the classes. Initialised
+//! from a trained 3D-FCN and fine-tuned end to end.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::{Device, Tensor};
+
+use super::voxel_fcn::{VoxelFcnConfig, VoxelFeatures};
+use crate::nn::{ContinuousConvConfig, NeighborTensors, PointSampler, ResidualBlock, ResidualBlockConfig, linear_rows};
+
+/// Configuration of an [`FcnPccn`].
+#[derive(Config, Debug)]
+pub struct FcnPccnConfig {
+    /// The 3D-FCN whose features are refined (its `outputs` are the classes).
+    pub fcn: VoxelFcnConfig,
+    /// Per-point input features joined to the voxel features (4: xyz + intensity).
+    pub point_features: usize,
+    /// Residual continuous convolution layers (7 in the paper).
+    #[config(default = 7)]
+    pub layers: usize,
+    /// Features of every continuous convolution layer.
+    #[config(default = 32)]
+    pub hidden: usize,
+    /// Hidden widths of each kernel MLP.
+    #[config(default = "vec![32]")]
+    pub kernel_hidden: Vec<usize>,
+}
+
+/// Voxel features refined on the points.
+#[derive(Module, Debug)]
+pub struct FcnPccn {
+    /// The 3D-FCN's backbone and first fully convolutional layer.
+    pub fcn: VoxelFeatures,
+    /// The residual continuous convolutions; the first projects its skip path.
+    pub blocks: Vec<ResidualBlock>,
+    /// `[hidden, classes]`.
+    pub head: Linear,
+}
+
+impl FcnPccnConfig {
+    /// Builds the network with a freshly initialised 3D-FCN part.
+    pub fn init(&self, device: &Device) -> FcnPccn {
+        self.init_with(self.fcn.init_features(device), device)
+    }
+
+    /// Builds the network around the feature part of a (trained) 3D-FCN.
+    pub fn init_with(&self, fcn: VoxelFeatures, device: &Device) -> FcnPccn {
+        assert!(self.layers >= 1, "layers must be at least 1, got {}", self.layers);
+        let input = fcn.channels() + self.point_features;
+        let blocks = (0..self.layers)
+            .map(|i| {
+                let from = if i == 0 { input } else { self.hidden };
+                let conv = ContinuousConvConfig::new(from, self.hidden).with_kernel_hidden(self.kernel_hidden.clone());
+                ResidualBlockConfig::new(conv).init(device)
+            })
+            .collect();
+        FcnPccn { fcn, blocks, head: LinearConfig::new(self.hidden, self.fcn.outputs).init(device) }
+    }
+}
+
+impl FcnPccn {
+    /// # Shapes
+    /// - volume: `[clouds, 1, X, Y, Z]`; sampler: the `n` points in the coarse volume
+    /// - features: `[n, point_features]`, positions: `[n, 3]`, neighbors: `[n, k]`
+    /// - output: `[n, classes]` logits
+    pub fn forward(
+        &self,
+        volume: Tensor<5>,
+        sampler: &PointSampler,
+        features: Tensor<2>,
+        positions: Tensor<2>,
+        neighbors: &NeighborTensors,
+    ) -> Tensor<2> {
+        let carried = sampler.sample(self.fcn.forward(volume));
+        let joined = Tensor::cat(vec![carried, features], 1);
+        let h = self.blocks.iter().fold(joined, |h, block| block.forward(h, positions.clone(), neighbors));
+        linear_rows(h, self.head.weight.val(), self.head.bias.as_ref().map(|b| b.val()))
+    }
+}

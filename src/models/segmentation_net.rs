@@ -1,0 +1,71 @@
+//! Every segmentation network of the paper behind one type, so that training, evaluation and
+//! checkpoints treat them alike.
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+
+use super::{DrivingPccn, FcnPccn, IndoorPccn, PointNetSegmentation, VoxelFcn};
+use crate::data::{SegmentationBatch, SegmentationCloud};
+use crate::geometry::{Neighborhood, VoxelGrid};
+
+/// A per-point classifier.
+#[derive(Module, Debug)]
+pub enum SegmentationNet {
+    /// Continuous convolutions with a global feature (S3DIS).
+    Indoor(IndoorPccn),
+    /// Deep residual continuous convolutions (driving scenes).
+    Driving(DrivingPccn),
+    /// The voxel baseline.
+    Fcn(VoxelFcn),
+    /// The voxel baseline refined by continuous convolutions.
+    FcnPccn(FcnPccn),
+    /// The PointNet baseline.
+    PointNet(PointNetSegmentation),
+}
+
+impl SegmentationNet {
+    /// The occupancy grid and output stride, for the networks that read voxels.
+    pub fn voxel_input(&self, grid: Option<&VoxelGrid>) -> Option<(VoxelGrid, usize)> {
+        let stride = match self {
+            SegmentationNet::Fcn(fcn) => fcn.features.stride(),
+            SegmentationNet::FcnPccn(net) => net.fcn.stride(),
+            _ => return None,
+        };
+        grid.map(|g| (*g, stride))
+    }
+
+    /// A batch of `clouds` on `device` with what this network reads (voxels included).
+    pub fn batch(
+        &self,
+        clouds: &[(&SegmentationCloud, &Neighborhood)],
+        classes: usize,
+        grid: Option<&VoxelGrid>,
+        device: &Device,
+    ) -> SegmentationBatch {
+        let batch = SegmentationBatch::new(clouds, classes, device);
+        match self.voxel_input(grid) {
+            Some((grid, stride)) => batch.with_voxels(clouds, &grid, stride, device),
+            None => batch,
+        }
+    }
+
+    /// Per-point logits `[n, classes]` for a batch made by [`SegmentationNet::batch`].
+    pub fn forward(&self, batch: &SegmentationBatch) -> Tensor<2> {
+        let voxels = || batch.voxels.as_ref().expect("a voxel network's batch carries voxels (SegmentationNet::batch)");
+        match self {
+            SegmentationNet::Indoor(net) => {
+                net.forward(batch.features.clone(), batch.positions.clone(), &batch.neighbors, &batch.offsets)
+            }
+            SegmentationNet::Driving(net) => net.forward(batch.features.clone(), batch.positions.clone(), &batch.neighbors),
+            SegmentationNet::Fcn(net) => net.forward(voxels().occupancy.clone(), &voxels().sampler),
+            SegmentationNet::FcnPccn(net) => net.forward(
+                voxels().occupancy.clone(),
+                &voxels().sampler,
+                batch.features.clone(),
+                batch.positions.clone(),
+                &batch.neighbors,
+            ),
+            SegmentationNet::PointNet(net) => net.forward(batch.features.clone(), &batch.offsets),
+        }
+    }
+}

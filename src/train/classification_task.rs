@@ -1,0 +1,61 @@
+//! Training a shape classifier (ModelNet40).
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+use super::loss::cross_entropy;
+use super::segmentation_task::training_clouds;
+use super::task::{TrainingTask, Validation};
+use crate::config::Experiment;
+use crate::data::{SegmentationBatch, SegmentationCloud, ShapeSplits, cloud_neighborhoods, load_shapes};
+use crate::error::Result;
+use crate::geometry::Neighborhood;
+use crate::models::{ShapeClassifier, build_classifier};
+
+/// A classification experiment's shapes, loaded.
+pub struct ClassificationTask<'a> {
+    experiment: &'a Experiment,
+    splits: ShapeSplits,
+    train_neighbors: Vec<Neighborhood>,
+}
+
+impl<'a> ClassificationTask<'a> {
+    /// Loads the shapes and their neighbourhoods.
+    pub fn load(experiment: &'a Experiment) -> Result<Self> {
+        let splits = load_shapes(experiment)?;
+        let train_neighbors = cloud_neighborhoods(&splits.train, experiment.spec().neighbors)?;
+        Ok(ClassificationTask { experiment, splits, train_neighbors })
+    }
+}
+
+impl TrainingTask for ClassificationTask<'_> {
+    type Model = ShapeClassifier;
+
+    fn train_len(&self) -> usize {
+        self.splits.train.len()
+    }
+
+    fn build(&self, device: &Device) -> Result<ShapeClassifier> {
+        build_classifier(&self.experiment.spec().model, 3, self.splits.class_names.len(), device)
+    }
+
+    fn loss(&self, model: &ShapeClassifier, batch: &[usize], epoch: usize, device: &Device) -> Result<(Tensor<1>, usize)> {
+        let owned = training_clouds(self.experiment, &self.splits.train, &self.train_neighbors, batch, epoch)?;
+        let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = owned.iter().map(|(c, n)| (c.as_ref(), n.as_ref())).collect();
+        let classes: Vec<i64> = pairs.iter().map(|(c, _)| c.labels.first().copied().unwrap_or(0) as i64).collect();
+        let shapes = classes.len();
+        let batch = SegmentationBatch::new(&pairs, usize::MAX, device);
+        let points = batch.offsets.last().copied().unwrap_or(0);
+        let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
+        let labels = Tensor::<1, Int>::from_data(TensorData::new(classes, [shapes]), device);
+        Ok((cross_entropy(logits, labels, None, None), points))
+    }
+
+    fn validate(&self, _model: &ShapeClassifier, _device: &Device) -> Option<Validation> {
+        // ModelNet has no validation split; the test split is for pccn-eval only.
+        None
+    }
+
+    fn describe(&self) -> String {
+        format!("{} training shapes in {} classes", self.splits.train.len(), self.splits.class_names.len())
+    }
+}
