@@ -44,7 +44,7 @@ fn one_epoch(name: &str, text: &str, dir: &Path) -> pccn::eval::CheckpointEvalua
     let evaluation = evaluate_checkpoint(&dir.join(name), None, &Overrides::default(), Split::Test).unwrap();
     match experiment.spec().model.task() {
         Task::Segmentation => assert!(evaluation.segmentation().unwrap().points > 0, "{name}"),
-        Task::Classification => assert_eq!(evaluation.classification().unwrap().shapes, 8, "{name}"),
+        Task::Classification => assert_eq!(evaluation.classification().unwrap().shapes, 16, "{name}"),
         Task::Flow => {
             let (network, zero) = evaluation.flow().unwrap();
             assert!(network.epe.is_finite() && zero.epe > 0.1, "{name}: {network:?} vs {zero:?}");

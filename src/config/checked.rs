@@ -145,6 +145,16 @@ impl Checker<'_> {
         if let Some((field, message)) = spec.augmentation.problem() {
             return Err(self.invalid(&["augmentation", field], &format!("augmentation.{field}"), message));
         }
+        let a = &spec.augmentation;
+        let point_augmentation = a.rotate_up || a.scale != (1.0, 1.0) || a.jitter > 0.0 || a.dropout > 0.0 || a.stretch > 0.0;
+        match spec.dataset.task() {
+            crate::config::Task::Flow => self.require(!point_augmentation, &["augmentation"], || {
+                "scene flow experiments take only shift_second_frame (rotation, scale, jitter and dropout are for single clouds)".to_string()
+            })?,
+            _ => self.require(a.shift_second_frame == 0.0, &["augmentation", "shift_second_frame"], || {
+                "is for scene flow experiments only".to_string()
+            })?,
+        }
         self.validate_model(spec)?;
         self.validate_dataset(&spec.dataset)
     }
@@ -249,7 +259,7 @@ impl Checker<'_> {
                 widths(&["model", "kernel_hidden"], kernel_hidden)?;
                 self.validate_fcn(fcn, &["model", "fcn"])
             }
-            ModelSpec::PointNet { local, global, head } => {
+            ModelSpec::PointNet { local, global, head, .. } => {
                 self.require(local.iter().all(|v| *v >= 1), &["model", "local"], || format!("widths must be positive, got {local:?}"))?;
                 widths(&["model", "global"], global)?;
                 self.require(head.iter().all(|v| *v >= 1), &["model", "head"], || format!("widths must be positive, got {head:?}"))
@@ -290,7 +300,7 @@ impl Checker<'_> {
                 })
             }
             DatasetSpec::S3dis { root, test_area, points_per_cloud, test_area_cut, .. } => {
-                self.require(test_area_cut.is_none_or(|f| f > 0.0 && f < 1.0), &["dataset", "test_area_cut"], || {
+                self.require(test_area_cut.is_none_or(|c| c.train_fraction > 0.0 && c.train_fraction < 1.0), &["dataset", "test_area_cut", "train_fraction"], || {
                     format!("must be a fraction strictly between 0 and 1, got {test_area_cut:?}")
                 })?;
                 self.require((1..=6).contains(test_area), &["dataset", "test_area"], || {
@@ -317,7 +327,7 @@ impl Checker<'_> {
                 "the SemanticKITTI site (labels) and the KITTI odometry benchmark (velodyne scans)",
             )
             }
-            DatasetSpec::ModelNet40 { root, points, train_samples, test_samples } => {
+            DatasetSpec::ModelNet40 { root, points, train_samples, test_samples, .. } => {
                 self.require(*points >= 16, &["dataset", "points"], || format!("must be at least 16, got {points}"))?;
                 for (name, count) in [("train_samples", train_samples), ("test_samples", test_samples)] {
                     self.require(*count >= 1, &["dataset", name], || format!("must be at least 1, got {count}"))?;

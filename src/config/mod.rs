@@ -8,6 +8,6 @@ mod spec;
 pub use checked::{Experiment, Overrides};
 pub use config_error::ConfigError;
 pub use spec::{
-    AdamSpec, BackboneSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, LrSchedule, ModelSpec, ScanRange, Task,
+    AdamSpec, BackboneSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, HorizontalAxis, LrSchedule, ModelSpec, RoomCut, ScanRange, Task,
     TrainingSpec, VoxelFcnSpec,
 };

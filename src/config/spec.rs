@@ -72,11 +72,11 @@ pub enum DatasetSpec {
         /// Where parsed rooms are cached (default `checkpoints/cache/s3dis`).
         #[serde(default)]
         cache: Option<PathBuf>,
-        /// Cut every test-area room across x: this fraction of its length (the low-x side)
-        /// joins training and the rest is the test set. For samples with a single test room;
-        /// the paper's protocol (whole Area 5 held out) is `None`.
+        /// Cut every test-area room in two across an axis: the low side trains, the rest is
+        /// the test set. For samples with a single test room; the paper's protocol (the whole
+        /// of Area 5 held out) is `None`.
         #[serde(default)]
-        test_area_cut: Option<f32>,
+        test_area_cut: Option<RoomCut>,
     },
     /// SemanticKITTI: `sequences/NN/{velodyne,labels}`.
     SemanticKitti {
@@ -106,6 +106,10 @@ pub enum DatasetSpec {
     ModelNet40 {
         /// The folder holding one subfolder per class.
         root: PathBuf,
+        /// More folders of the same layout, their classes merged in by name (ModelNet10
+        /// beside ModelNet40).
+        #[serde(default)]
+        also: Vec<PathBuf>,
         /// Surface points sampled per mesh.
         #[serde(default = "default_shape_points")]
         points: usize,
@@ -132,6 +136,25 @@ pub enum DatasetSpec {
         #[serde(default = "default_scan_points")]
         points_per_frame: usize,
     },
+}
+
+/// Where a room is cut into a training part and a held-out part.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoomCut {
+    /// The axis cut across (`X` or `Y`).
+    pub axis: HorizontalAxis,
+    /// The fraction of the room's extent along the axis, from its low end, that trains.
+    pub train_fraction: f32,
+}
+
+/// A horizontal axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HorizontalAxis {
+    /// x
+    X,
+    /// y
+    Y,
 }
 
 /// The class maps shipped for driving scenes.
@@ -269,6 +292,10 @@ pub enum ModelSpec {
         global: Vec<usize>,
         /// Widths of the segmentation MLP (`[512, 256, 128]`).
         head: Vec<usize>,
+        /// Batch norm in the segmentation MLP (as PointNet). Turn it off for batches of one or
+        /// two clouds: it cancels each cloud's global feature in training but not in evaluation.
+        #[serde(default = "yes")]
+        head_batch_norm: bool,
     },
     /// The lidar flow network: a 3D-FCN over both frames and a polishing network of residual
     /// continuous convolutions without ReLU, every layer supervised.
@@ -281,6 +308,10 @@ pub enum ModelSpec {
         hidden: usize,
         /// Hidden widths of each layer's kernel MLP.
         kernel_hidden: Vec<usize>,
+        /// Batch norm in the polishing layers (off: over a batch of few pairs it subtracts each
+        /// pair's mean motion in training but not in evaluation).
+        #[serde(default)]
+        batch_norm: bool,
     },
     /// The ModelNet40 classifier: continuous convolutions, a global max pool, two fully
     /// connected layers.
@@ -374,6 +405,10 @@ pub struct TrainingSpec {
     /// Checkpoints kept besides the best one.
     #[serde(default = "default_keep")]
     pub keep_last: usize,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_seed() -> u64 {

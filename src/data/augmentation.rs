@@ -23,6 +23,15 @@ pub struct AugmentationSpec {
     /// Fraction of points dropped from each cloud.
     #[serde(default)]
     pub dropout: f32,
+    /// Stretch each axis on its own by a factor uniform in `[1 - stretch, 1 + stretch]` (after
+    /// the rotation): shapes of a class differ in proportions.
+    #[serde(default)]
+    pub stretch: f32,
+    /// Scene flow only: move the second frame by a random translation, uniform in
+    /// `[-shift, shift]` metres per axis, and add it to the true flow, so that a small training
+    /// set shows many motions.
+    #[serde(default)]
+    pub shift_second_frame: f32,
 }
 
 fn unit_scale() -> (f32, f32) {
@@ -31,7 +40,7 @@ fn unit_scale() -> (f32, f32) {
 
 impl Default for AugmentationSpec {
     fn default() -> Self {
-        AugmentationSpec { rotate_up: false, scale: unit_scale(), jitter: 0.0, dropout: 0.0 }
+        AugmentationSpec { rotate_up: false, scale: unit_scale(), jitter: 0.0, dropout: 0.0, stretch: 0.0, shift_second_frame: 0.0 }
     }
 }
 
@@ -49,6 +58,12 @@ impl AugmentationSpec {
         }
         if !(self.jitter >= 0.0 && self.jitter.is_finite()) {
             return Some(("jitter", format!("must be zero or a positive distance, got {}", self.jitter)));
+        }
+        if !(0.0..0.9).contains(&self.stretch) {
+            return Some(("stretch", format!("must be in [0, 0.9), got {}", self.stretch)));
+        }
+        if !(self.shift_second_frame >= 0.0 && self.shift_second_frame.is_finite()) {
+            return Some(("shift_second_frame", format!("must be zero or a positive distance, got {}", self.shift_second_frame)));
         }
         if !(0.0..0.95).contains(&self.dropout) {
             return Some(("dropout", format!("must be in [0, 0.95), got {}", self.dropout)));
@@ -75,6 +90,11 @@ pub fn augment(cloud: &SegmentationCloud, spec: &AugmentationSpec, seed: u64) ->
     let angle = if spec.rotate_up { rng.uniform_in(0.0, std::f32::consts::TAU) } else { 0.0 };
     let (cos, sin) = (angle.cos(), angle.sin());
     let scale = rng.uniform_in(spec.scale.0, spec.scale.1.max(spec.scale.0));
+    let stretch: [f32; 3] = if spec.stretch > 0.0 {
+        [0, 1, 2].map(|_| scale * (1.0 + rng.uniform_in(-spec.stretch, spec.stretch)))
+    } else {
+        [scale; 3]
+    };
     let f = cloud.feature_dim;
     let mut out = SegmentationCloud {
         name: cloud.name.clone(),
@@ -92,7 +112,7 @@ pub fn augment(cloud: &SegmentationCloud, spec: &AugmentationSpec, seed: u64) ->
         let p = &cloud.positions[i * 3..i * 3 + 3];
         let d = [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]];
         let rotated = [cos * d[0] - sin * d[1], sin * d[0] + cos * d[1], d[2]];
-        let moved: [f32; 3] = [0, 1, 2].map(|a| centre[a] + scale * rotated[a] + spec.jitter * rng.normal());
+        let moved: [f32; 3] = [0, 1, 2].map(|a| centre[a] + stretch[a] * rotated[a] + spec.jitter * rng.normal());
         out.positions.extend(moved);
         let features = &cloud.features[i * f..(i + 1) * f];
         match cloud.xyz_feature_origin {
@@ -120,7 +140,7 @@ mod tests {
     fn identity_changes_nothing_and_features_follow_positions() {
         let room = &generate_rooms(500, 1, 1)[0];
         assert_eq!(&augment(room, &AugmentationSpec::default(), 3), room);
-        let spec = AugmentationSpec { rotate_up: true, scale: (0.8, 1.2), jitter: 0.01, dropout: 0.2 };
+        let spec = AugmentationSpec { rotate_up: true, scale: (0.8, 1.2), jitter: 0.01, dropout: 0.2, ..AugmentationSpec::default() };
         assert!(spec.problem().is_none());
         let a = augment(room, &spec, 3);
         assert_eq!(a, augment(room, &spec, 3), "same seed, same augmentation");

@@ -35,14 +35,31 @@ pub struct ModelNetSplit {
 /// A root without class folders, or the first unreadable mesh (naming the file and line), or a
 /// mesh without surface area.
 pub fn load_modelnet(root: &Path, split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
-    let classes: Vec<PathBuf> = sorted_entries(root)?.into_iter().filter(|p| p.is_dir()).collect();
-    if classes.is_empty() {
-        return Err(PccnError::format(root, "holds no class folder (<class>/{train,test}/*.off)"));
+    load_modelnet_folders(&[root], split, points, seed)
+}
+
+/// [`load_modelnet`] over several folders of the same layout (ModelNet10 beside ModelNet40):
+/// classes of the same name are one class, class names are sorted over all folders, and the
+/// shapes come folder by folder.
+///
+/// # Errors
+/// As [`load_modelnet`], for any of the folders.
+pub fn load_modelnet_folders(roots: &[&Path], split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
+    let mut folders: Vec<Vec<PathBuf>> = Vec::new();
+    for root in roots {
+        let classes: Vec<PathBuf> = sorted_entries(root)?.into_iter().filter(|p| p.is_dir()).collect();
+        if classes.is_empty() {
+            return Err(PccnError::format(root, "holds no class folder (<class>/{train,test}/*.off)"));
+        }
+        folders.push(classes);
     }
-    let class_names: Vec<String> =
-        classes.iter().map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).collect();
+    let name_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut class_names: Vec<String> = folders.iter().flatten().map(|p| name_of(p)).collect();
+    class_names.sort();
+    class_names.dedup();
     let mut clouds = Vec::new();
-    for (class, dir) in classes.iter().enumerate() {
+    for dir in folders.iter().flatten() {
+        let class = class_names.binary_search(&name_of(dir)).expect("every folder name is listed");
         let dir = dir.join(split);
         if !dir.is_dir() {
             continue;

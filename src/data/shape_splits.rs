@@ -4,7 +4,7 @@
 //! same batching, neighbourhoods and augmentation serve both tasks, and the class of cloud `c`
 //! is `labels[0]`.
 
-use super::modelnet::{ClassifiedCloud, load_modelnet};
+use super::modelnet::{ClassifiedCloud, load_modelnet_folders};
 use super::segmentation_batch::SegmentationCloud;
 use crate::config::{DatasetSpec, Experiment};
 use crate::error::{PccnError, Result};
@@ -52,7 +52,7 @@ fn as_cloud(shape: ClassifiedCloud, sampling: usize) -> SegmentationCloud {
 /// Loads the experiment's ModelNet folder: `train_samples` samplings of every training mesh,
 /// `test_samples` of every test mesh.
 pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
-    let DatasetSpec::ModelNet40 { root, points, train_samples, test_samples } = &experiment.spec().dataset else {
+    let DatasetSpec::ModelNet40 { root, also, points, train_samples, test_samples } = &experiment.spec().dataset else {
         return Err(PccnError::Unsupported(format!("{}: not a ModelNet experiment", experiment.path().display())));
     };
     let seed = experiment.spec().training.seed;
@@ -60,7 +60,8 @@ pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
         let mut clouds = Vec::new();
         let mut names = Vec::new();
         for s in 0..samples {
-            let loaded = load_modelnet(root, split, *points, seed ^ salt ^ (s as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))?;
+            let folders: Vec<&std::path::Path> = std::iter::once(root.as_path()).chain(also.iter().map(|p| p.as_path())).collect();
+            let loaded = load_modelnet_folders(&folders, split, *points, seed ^ salt ^ (s as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))?;
             names = loaded.class_names;
             clouds.extend(loaded.clouds.into_iter().map(|c| as_cloud(c, s)));
         }

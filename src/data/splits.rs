@@ -91,8 +91,8 @@ pub fn load_segmentation(experiment: &Experiment) -> Result<SegmentationSplits> 
                     }
                     let seed = train.len() as u64 + test.len() as u64 + 1;
                     match (is_test, test_area_cut) {
-                        (true, Some(fraction)) => {
-                            let (kept, held_out) = cut_room(&parsed, *fraction);
+                        (true, Some(cut)) => {
+                            let (kept, held_out) = cut_room(&parsed, cut);
                             train.push(s3dis_cloud(&kept, *points_per_cloud, seed)?);
                             test.push(s3dis_cloud(&held_out, *points_per_cloud, seed + 1000)?);
                         }
@@ -281,14 +281,18 @@ fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
     order
 }
 
-/// A room cut across x: the points below `min_x + fraction * length` (named `<room>_train`) and
-/// the rest (`<room>_test`).
-fn cut_room(room: &S3disRoom, fraction: f32) -> (S3disRoom, S3disRoom) {
-    let xs = room.positions.chunks_exact(3).map(|p| p[0]);
-    let (lo, hi) = xs.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
-    let at = lo + fraction * (hi - lo);
-    let part = |keep: &dyn Fn(f32) -> bool, suffix: &str| {
-        let picked: Vec<usize> = (0..room.labels.len()).filter(|&i| keep(room.positions[i * 3])).collect();
+/// A room cut across `cut.axis`: the points below `min + train_fraction * extent` (named
+/// `<room>_train`) and the rest (`<room>_test`).
+fn cut_room(room: &S3disRoom, cut: &crate::config::RoomCut) -> (S3disRoom, S3disRoom) {
+    let axis = match cut.axis {
+        crate::config::HorizontalAxis::X => 0,
+        crate::config::HorizontalAxis::Y => 1,
+    };
+    let coordinate = |i: usize| room.positions[i * 3 + axis];
+    let (lo, hi) = (0..room.labels.len()).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), i| (lo.min(coordinate(i)), hi.max(coordinate(i))));
+    let at = lo + cut.train_fraction * (hi - lo);
+    let part = |train: bool, suffix: &str| {
+        let picked: Vec<usize> = (0..room.labels.len()).filter(|&i| (coordinate(i) < at) == train).collect();
         S3disRoom {
             name: format!("{}_{suffix}", room.name),
             positions: picked.iter().flat_map(|&i| room.positions[i * 3..i * 3 + 3].to_vec()).collect(),
@@ -297,7 +301,7 @@ fn cut_room(room: &S3disRoom, fraction: f32) -> (S3disRoom, S3disRoom) {
             skipped: vec![],
         }
     };
-    (part(&|x| x < at, "train"), part(&|x| x >= at, "test"))
+    (part(true, "train"), part(false, "test"))
 }
 
 /// A room as the network sees it: `points` of its points drawn at random (all of them when it

@@ -158,6 +158,7 @@ pub fn evaluate_checkpoint(checkpoint: &Path, config: Option<&Path>, overrides: 
             let predicted = predict_segmentation(&model, &clouds, &neighborhoods, batch_size, grid.as_ref(), &device);
             let matrix = confusion(&clouds, &predicted, experiment.classes());
             let style = match spec.dataset {
+                DatasetSpec::SemanticKitti { class_map: crate::config::DrivingClassMap::Paper7, .. } => PictureStyle::DrivingPaper7,
                 DatasetSpec::SemanticKitti { .. } => PictureStyle::Driving,
                 _ => PictureStyle::Indoor,
             };

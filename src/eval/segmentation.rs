@@ -62,8 +62,11 @@ pub fn full_predictions(cloud: &SegmentationCloud, predicted: &[u32]) -> Vec<u32
 pub enum PictureStyle {
     /// S3DIS colours, PLY files only.
     Indoor,
-    /// Driving-class colours; also `<name>.bev.png`: ground truth, prediction and errors from above.
+    /// SemanticKITTI's 19-class colours; also `<name>.bev.png`: ground truth, prediction and
+    /// errors from above.
     Driving,
+    /// The paper's 7 driving classes, coloured apart; also `<name>.bev.png`.
+    DrivingPaper7,
 }
 
 /// Writes, per cloud, `<name>.pred.npy` and `<name>.labels.npy` (int64 `[n]`) and three
@@ -75,6 +78,7 @@ pub fn save_predictions(dir: &Path, clouds: &[SegmentationCloud], predictions: &
     let colour = |c: u32| match style {
         PictureStyle::Indoor => INDOOR_CLASSES.get(c as usize).map_or([255, 255, 255], |k| k.colour),
         PictureStyle::Driving => crate::viz::class_palette(c),
+        PictureStyle::DrivingPaper7 => crate::viz::paper_7_palette(c),
     };
     for (cloud, sampled) in clouds.iter().zip(predictions) {
         // A subsampled cloud is written with every original point.
@@ -94,7 +98,7 @@ pub fn save_predictions(dir: &Path, clouds: &[SegmentationCloud], predictions: &
         write_ply(&dir.join(format!("{}.gt.ply", cloud.name)), positions, &gt)?;
         write_ply(&dir.join(format!("{}.pred.ply", cloud.name)), positions, &pred)?;
         write_ply(&dir.join(format!("{}.errors.ply", cloud.name)), positions, &errors)?;
-        if style == PictureStyle::Driving {
+        if style != PictureStyle::Indoor {
             let picture = crate::viz::segmentation_figure(positions, labels, predicted, &colour, Some(crate::data::IGNORE_LABEL), 1200);
             crate::viz::write_png(&dir.join(format!("{}.bev.png", cloud.name)), &picture)?;
         }

@@ -72,11 +72,12 @@ pub fn build_segmentation_model(spec: &ModelSpec, in_features: usize, classes: u
             };
             SegmentationNet::FcnPccn(config.init_with(features, device))
         }
-        ModelSpec::PointNet { local, global, head } => SegmentationNet::PointNet(
+        ModelSpec::PointNet { local, global, head, head_batch_norm } => SegmentationNet::PointNet(
             PointNetSegmentationConfig::new(in_features, classes)
                 .with_local(local.clone())
                 .with_global(global.clone())
                 .with_head(head.clone())
+                .with_head_batch_norm(*head_batch_norm)
                 .init(device),
         ),
         other => return Err(PccnError::Unsupported(format!("{} is not a segmentation network", other.name()))),
@@ -98,10 +99,11 @@ pub fn build_classifier(spec: &ModelSpec, in_features: usize, classes: usize, de
 /// Builds the flow network an experiment names.
 pub fn build_flow_model(spec: &ModelSpec, device: &Device) -> Result<FlowNet> {
     match spec {
-        ModelSpec::FlowNet { fcn, layers, hidden, kernel_hidden } => Ok(FlowNetConfig::new(fcn_config(fcn, 2, 3))
+        ModelSpec::FlowNet { fcn, layers, hidden, kernel_hidden, batch_norm } => Ok(FlowNetConfig::new(fcn_config(fcn, 2, 3))
             .with_layers(*layers)
             .with_hidden(*hidden)
             .with_kernel_hidden(kernel_hidden.clone())
+            .with_batch_norm(*batch_norm)
             .init(device)),
         other => Err(PccnError::Unsupported(format!("{} is not a flow network", other.name()))),
     }

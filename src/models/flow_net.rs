@@ -29,6 +29,10 @@ pub struct FlowNetConfig {
     /// Hidden widths of each kernel MLP.
     #[config(default = "vec![32]")]
     pub kernel_hidden: Vec<usize>,
+    /// Batch norm in the polishing layers. Off by default: over a batch of few pairs it
+    /// subtracts each pair's mean motion in training but not in evaluation.
+    #[config(default = false)]
+    pub batch_norm: bool,
 }
 
 /// Flow of every point of the first frame.
@@ -38,7 +42,7 @@ pub struct FlowNet {
     pub fcn: VoxelFeatures,
     /// Second-frame points onto first-frame points, `1 -> hidden`.
     pub cross: ContinuousConv,
-    /// The polishing network: residual, batch norm, no ReLU.
+    /// The polishing network: residual, no ReLU, batch norm optional.
     pub blocks: Vec<ResidualBlock>,
     /// One flow read-out `[hidden, 3]` per block.
     pub heads: Vec<Linear>,
@@ -55,7 +59,7 @@ impl FlowNetConfig {
             .map(|i| {
                 let from = if i == 0 { input } else { self.hidden };
                 let conv = ContinuousConvConfig::new(from, self.hidden).with_kernel_hidden(self.kernel_hidden.clone());
-                ResidualBlockConfig::new(conv).with_relu(false).init(device)
+                ResidualBlockConfig::new(conv).with_relu(false).with_batch_norm(self.batch_norm).init(device)
             })
             .collect();
         let heads = (0..self.layers).map(|_| LinearConfig::new(self.hidden, 3).init(device)).collect();

@@ -26,26 +26,36 @@ pub struct PointNetSegmentationConfig {
     /// Widths of the segmentation MLP (`[512, 256, 128]`), followed by the class layer.
     #[config(default = "vec![512, 256, 128]")]
     pub head: Vec<usize>,
+    /// Batch norm in the segmentation MLP (PointNet has it). With few clouds per batch it
+    /// cancels each cloud's global feature in training but not in evaluation; turn it off then.
+    #[config(default = true)]
+    pub head_batch_norm: bool,
 }
 
-/// A linear layer, batch norm and ReLU, applied to every point.
+/// A linear layer, batch norm (optional) and ReLU, applied to every point.
 #[derive(Module, Debug)]
 pub struct PointwiseLayer {
     /// `[in, out]`.
     pub linear: Linear,
     /// Over the `out` features.
-    pub norm: BatchNorm,
+    pub norm: Option<BatchNorm>,
 }
 
 impl PointwiseLayer {
-    fn new(input: usize, output: usize, device: &Device) -> Self {
-        PointwiseLayer { linear: LinearConfig::new(input, output).init(device), norm: BatchNormConfig::new(output).init(device) }
+    fn new(input: usize, output: usize, batch_norm: bool, device: &Device) -> Self {
+        PointwiseLayer {
+            linear: LinearConfig::new(input, output).init(device),
+            norm: batch_norm.then(|| BatchNormConfig::new(output).init(device)),
+        }
     }
 
     /// `[n, in] -> [n, out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let y = linear_rows(x, self.linear.weight.val(), self.linear.bias.as_ref().map(|b| b.val()));
-        activation::relu(self.norm.forward(y))
+        activation::relu(match &self.norm {
+            Some(norm) => norm.forward(y),
+            None => y,
+        })
     }
 }
 
@@ -62,11 +72,11 @@ pub struct PointNetSegmentation {
     pub classifier: Linear,
 }
 
-fn stack(input: usize, widths: &[usize], device: &Device) -> (Vec<PointwiseLayer>, usize) {
+fn stack(input: usize, widths: &[usize], batch_norm: bool, device: &Device) -> (Vec<PointwiseLayer>, usize) {
     let mut layers = Vec::new();
     let mut width = input;
     for &w in widths {
-        layers.push(PointwiseLayer::new(width, w, device));
+        layers.push(PointwiseLayer::new(width, w, batch_norm, device));
         width = w;
     }
     (layers, width)
@@ -76,9 +86,9 @@ impl PointNetSegmentationConfig {
     /// Builds the network.
     pub fn init(&self, device: &Device) -> PointNetSegmentation {
         assert!(!self.global.is_empty(), "PointNet needs at least one layer before the max pool");
-        let (local, local_width) = stack(self.in_features, &self.local, device);
-        let (global, global_width) = stack(local_width, &self.global, device);
-        let (head, head_width) = stack(local_width + global_width, &self.head, device);
+        let (local, local_width) = stack(self.in_features, &self.local, true, device);
+        let (global, global_width) = stack(local_width, &self.global, true, device);
+        let (head, head_width) = stack(local_width + global_width, &self.head, self.head_batch_norm, device);
         PointNetSegmentation { local, global, head, classifier: LinearConfig::new(head_width, self.classes).init(device) }
     }
 }

@@ -2,11 +2,13 @@
 
 use burn::tensor::{Device, Tensor};
 
+use super::segmentation_task::augmentation_seed;
 use super::task::{TrainingTask, Validation};
 use crate::config::Experiment;
 use crate::data::{FlowBatch, FlowSample, FlowSplits, load_flow};
 use crate::error::Result;
-use crate::geometry::VoxelGrid;
+use crate::geometry::{CloudBatch, NeighborWindow, VoxelGrid, search_neighbors};
+use crate::rng::SplitMix64;
 use crate::models::{FlowNet, build_flow_model, model_grid};
 
 /// A flow experiment's pairs, loaded.
@@ -31,6 +33,20 @@ pub fn multi_layer_mse(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
     flows.into_iter().map(|f| (f - truth.clone()).powi_scalar(2).sum_dim(1).mean()).reduce(|a, b| a + b).expect("at least one layer")
 }
 
+/// `pair` with its second frame moved by a random translation (uniform in `[-shift, shift]` per
+/// axis, drawn from `seed`) and the translation added to the true flow; the cross-frame
+/// neighbours are found again.
+pub fn shift_second_frame(pair: &FlowSample, shift: f32, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
+    let mut rng = SplitMix64::new(seed);
+    let t = [rng.uniform_in(-shift, shift), rng.uniform_in(-shift, shift), rng.uniform_in(-shift, shift)];
+    let moved = |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).flat_map(|p| [p[0] + t[0], p[1] + t[1], p[2] + t[2]]).collect() };
+    let target = moved(&pair.target);
+    let flow = moved(&pair.flow);
+    let cross_neighbors = search_neighbors(&CloudBatch::single(target.clone(), 3), &CloudBatch::single(pair.source.clone(), 3), window)
+        .map_err(|e| crate::PccnError::format(&pair.name, e.to_string()))?;
+    Ok(FlowSample { target, flow, cross_neighbors, ..pair.clone() })
+}
+
 impl TrainingTask for FlowTask<'_> {
     type Model = FlowNet;
 
@@ -42,8 +58,22 @@ impl TrainingTask for FlowTask<'_> {
         build_flow_model(&self.experiment.spec().model, device)
     }
 
-    fn loss(&self, model: &FlowNet, batch: &[usize], _epoch: usize, device: &Device) -> Result<(Tensor<1>, usize)> {
-        let pairs: Vec<&FlowSample> = batch.iter().map(|&i| &self.splits.train[i]).collect();
+    fn loss(&self, model: &FlowNet, batch: &[usize], epoch: usize, device: &Device) -> Result<(Tensor<1>, usize)> {
+        let spec = self.experiment.spec();
+        let shift = spec.augmentation.shift_second_frame;
+        let shifted: Vec<FlowSample> = if shift > 0.0 {
+            batch
+                .iter()
+                .map(|&i| {
+                    let seed = augmentation_seed(spec.training.seed, epoch, i);
+                    shift_second_frame(&self.splits.train[i], shift, spec.neighbors, seed)
+                })
+                .collect::<Result<_>>()?
+        } else {
+            vec![]
+        };
+        let pairs: Vec<&FlowSample> =
+            if shift > 0.0 { shifted.iter().collect() } else { batch.iter().map(|&i| &self.splits.train[i]).collect() };
         let batch = FlowBatch::new(&pairs, &self.grid, model.fcn.stride(), device);
         let points = batch.offsets.last().copied().unwrap_or(0);
         let flows = model.forward(
@@ -64,5 +94,26 @@ impl TrainingTask for FlowTask<'_> {
 
     fn describe(&self) -> String {
         format!("{} training pairs", self.splits.train.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Neighborhood;
+
+    #[test]
+    fn a_shifted_second_frame_shifts_the_flow_by_the_same_vector() {
+        let source = vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.0, 0.0];
+        let target = vec![0.5, 0.0, 0.0, 1.5, 0.0, 0.0, 0.5, 2.0, 0.0];
+        let flow = vec![0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0];
+        let none = Neighborhood { indices: vec![], valid: vec![], queries: 0, k: 1 };
+        let pair = FlowSample { name: "p".into(), source, target, flow, source_neighbors: none.clone(), cross_neighbors: none };
+        let moved = shift_second_frame(&pair, 1.0, NeighborWindow::Knn { k: 2 }, 9).unwrap();
+        let delta: Vec<f32> = moved.target.iter().zip(&pair.target).map(|(a, b)| a - b).collect();
+        let flow_delta: Vec<f32> = moved.flow.iter().zip(&pair.flow).map(|(a, b)| a - b).collect();
+        assert_eq!(delta, flow_delta);
+        assert!(delta[..3].iter().all(|d| d.abs() <= 1.0) && delta[..3] == delta[3..6]);
+        assert_eq!(moved.cross_neighbors.queries, 3);
     }
 }
