@@ -27,9 +27,9 @@ pub struct AugmentationSpec {
     /// the rotation): shapes of a class differ in proportions.
     #[serde(default)]
     pub stretch: f32,
-    /// Scene flow only: move the second frame by a random translation, uniform in
-    /// `[-shift, shift]` metres per axis, and add it to the true flow, so that a small training
-    /// set shows many motions.
+    /// Scene flow only: move the second frame so that the pair's mean flow becomes a random
+    /// translation, uniform in `[-shift, shift]` metres per axis (the true flow moves with it),
+    /// so that a small training set shows many motions rather than one mean motion per pair.
     #[serde(default)]
     pub shift_second_frame: f32,
 }

@@ -33,12 +33,15 @@ pub fn multi_layer_mse(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
     flows.into_iter().map(|f| (f - truth.clone()).powi_scalar(2).sum_dim(1).mean()).reduce(|a, b| a + b).expect("at least one layer")
 }
 
-/// `pair` with its second frame moved by a random translation (uniform in `[-shift, shift]` per
-/// axis, drawn from `seed`) and the translation added to the true flow; the cross-frame
+/// `pair` with its second frame moved so that the mean flow becomes a random translation
+/// (uniform in `[-shift, shift]` per axis, drawn from `seed`): the few training pairs stop
+/// teaching one mean motion each, and the true flow moves with the frame. The cross-frame
 /// neighbours are found again.
 pub fn shift_second_frame(pair: &FlowSample, shift: f32, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
     let mut rng = SplitMix64::new(seed);
-    let t = [rng.uniform_in(-shift, shift), rng.uniform_in(-shift, shift), rng.uniform_in(-shift, shift)];
+    let n = pair.len().max(1) as f32;
+    let mean: [f32; 3] = std::array::from_fn(|a| pair.flow.chunks_exact(3).map(|f| f[a]).sum::<f32>() / n);
+    let t: [f32; 3] = std::array::from_fn(|a| rng.uniform_in(-shift, shift) - mean[a]);
     let moved = |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).flat_map(|p| [p[0] + t[0], p[1] + t[1], p[2] + t[2]]).collect() };
     let target = moved(&pair.target);
     let flow = moved(&pair.flow);
@@ -113,7 +116,10 @@ mod tests {
         let delta: Vec<f32> = moved.target.iter().zip(&pair.target).map(|(a, b)| a - b).collect();
         let flow_delta: Vec<f32> = moved.flow.iter().zip(&pair.flow).map(|(a, b)| a - b).collect();
         assert_eq!(delta, flow_delta);
-        assert!(delta[..3].iter().all(|d| d.abs() <= 1.0) && delta[..3] == delta[3..6]);
+        // The mean flow (0.5, 0, 0) is replaced by a translation within 1 m per axis.
+        assert!(delta[..3] == delta[3..6]);
+        let mean: Vec<f32> = (0..3).map(|a| moved.flow.chunks_exact(3).map(|f| f[a]).sum::<f32>() / 3.0).collect();
+        assert!(mean.iter().all(|m| m.abs() <= 1.0 + 1e-6), "{mean:?}");
         assert_eq!(moved.cross_neighbors.queries, 3);
     }
 }
