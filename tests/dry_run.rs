@@ -9,12 +9,23 @@ use std::process::Command;
 use pccn::config::{Experiment, Overrides};
 use pccn::data::describe_dataset;
 
+const SEGMENTATION: &str = "IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8])";
+const CLASSIFIER: &str = "ShapeClassifier(widths: [8], fc_hidden: 8, kernel_hidden: [8])";
+const FLOW: &str = "FlowNet(fcn: (grid: (min: (-1.0, -1.0, 0.0), max: (1.0, 1.0, 2.0), voxel: 0.5)), layers: 1, hidden: 8, kernel_hidden: [8])";
+
 fn experiment(dataset: &str) -> Experiment {
+    let model = if dataset.starts_with("ModelNet40") {
+        CLASSIFIER
+    } else if dataset.starts_with("SceneFlow") {
+        FLOW
+    } else {
+        SEGMENTATION
+    };
     let text = format!(
         r#"Experiment(
     name: "dry",
     dataset: {dataset},
-    model: IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8]),
+    model: {model},
     training: (epochs: 1, batch_size: 1, learning_rate: 0.001),
     neighbors: Knn(k: 8),
 )"#
