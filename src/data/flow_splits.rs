@@ -3,10 +3,10 @@
 
 use super::flow_dataset::load_flow_pairs;
 use super::scene_flow::FlowPair;
+use super::splits::sample_indices;
 use crate::config::{DatasetSpec, Experiment};
 use crate::error::{PccnError, Result};
 use crate::geometry::{CloudBatch, NeighborWindow, Neighborhood, search_neighbors};
-use crate::rng::SplitMix64;
 
 /// One pair as the network sees it.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,25 +57,14 @@ impl FlowSplits {
     }
 }
 
-fn pick(n: usize, take: usize, rng: &mut SplitMix64) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let take = take.min(n);
-    for i in 0..take {
-        order.swap(i, i + rng.below(n - i));
-    }
-    order.truncate(take);
-    order
-}
-
 fn gather(points: &[f32], picked: &[usize]) -> Vec<f32> {
     picked.iter().flat_map(|&i| points[i * 3..i * 3 + 3].to_vec()).collect()
 }
 
 /// A pair with `points` points drawn from each frame (independently), its neighbourhoods found.
 pub fn flow_sample(pair: &FlowPair, points: usize, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
-    let mut rng = SplitMix64::new(seed);
-    let from_source = pick(pair.len(), points, &mut rng);
-    let from_target = pick(pair.len(), points, &mut rng);
+    let from_source = sample_indices(pair.len(), points, seed);
+    let from_target = sample_indices(pair.len(), points, seed ^ 0x5851_F42D_4C95_7F2D);
     let source = gather(&pair.source, &from_source);
     let target = gather(&pair.target, &from_target);
     let flow = gather(&pair.flow, &from_source);

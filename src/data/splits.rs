@@ -268,7 +268,7 @@ fn describe_scene_flow(root: &Path) -> Result<String> {
 }
 
 /// `take` distinct indices of `0..n` drawn from `seed` (all of them, in order, when `take >= n`).
-fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
+pub(crate) fn sample_indices(n: usize, take: usize, seed: u64) -> Vec<usize> {
     if take >= n {
         return (0..n).collect();
     }

@@ -17,14 +17,7 @@ pub fn predict_flow(model: &FlowNet, pairs: &[FlowSample], batch_size: usize, gr
     let mut out = Vec::with_capacity(pairs.len());
     for chunk in refs.chunks(batch_size.max(1)) {
         let batch = FlowBatch::new(chunk, grid, model.fcn.stride(), device);
-        let flows = model.forward(
-            batch.voxels.occupancy.clone(),
-            &batch.voxels.sampler,
-            batch.source.clone(),
-            batch.target.clone(),
-            &batch.source_neighbors,
-            &batch.cross_neighbors,
-        );
+        let flows = model.forward_batch(&batch);
         let last = flows.into_iter().last().expect("at least one polishing layer");
         let values = last.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 data");
         for w in batch.offsets.windows(2) {

@@ -68,6 +68,18 @@ impl FlowNetConfig {
 }
 
 impl FlowNet {
+    /// [`FlowNet::forward`] on a batch of pairs.
+    pub fn forward_batch(&self, batch: &crate::data::FlowBatch) -> Vec<Tensor<2>> {
+        self.forward(
+            batch.voxels.occupancy.clone(),
+            &batch.voxels.sampler,
+            batch.source.clone(),
+            batch.target.clone(),
+            &batch.source_neighbors,
+            &batch.cross_neighbors,
+        )
+    }
+
     /// The flow predicted after every polishing layer, the last one being the network's answer.
     ///
     /// # Shapes

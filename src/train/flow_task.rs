@@ -79,14 +79,7 @@ impl TrainingTask for FlowTask<'_> {
             if shift > 0.0 { shifted.iter().collect() } else { batch.iter().map(|&i| &self.splits.train[i]).collect() };
         let batch = FlowBatch::new(&pairs, &self.grid, model.fcn.stride(), device);
         let points = batch.offsets.last().copied().unwrap_or(0);
-        let flows = model.forward(
-            batch.voxels.occupancy.clone(),
-            &batch.voxels.sampler,
-            batch.source.clone(),
-            batch.target.clone(),
-            &batch.source_neighbors,
-            &batch.cross_neighbors,
-        );
+        let flows = model.forward_batch(&batch);
         Ok((multi_layer_mse(flows, batch.flow), points))
     }
 
