@@ -85,6 +85,20 @@ pub fn data_order_seed(seed: u64, epoch: usize) -> u64 {
     seed ^ (epoch as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407)
 }
 
+/// A load error cut to its first 600 characters: burn lists every missing tensor, which for a
+/// checkpoint of another network (or of an older pccn) runs to pages.
+fn shortened(message: &str) -> String {
+    const KEEP: usize = 600;
+    match message.char_indices().nth(KEEP) {
+        None => message.to_string(),
+        Some((cut, _)) => format!(
+            "{} ... ({} more characters). Was the checkpoint written for another network or by an older pccn?",
+            &message[..cut],
+            message.len() - cut
+        ),
+    }
+}
+
 /// One checkpoint on disk.
 #[derive(Clone, Debug)]
 pub struct Checkpoint {
@@ -125,7 +139,7 @@ impl Checkpoint {
         let path = self.dir.join(MODEL_FILE);
         let bytes = std::fs::read(&path).map_err(|e| PccnError::io(&path, e))?;
         let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)));
-        model.load_from(&mut store).map_err(|e| PccnError::format(&path, format!("cannot load the weights: {e}")))?;
+        model.load_from(&mut store).map_err(|e| PccnError::format(&path, format!("cannot load the weights: {}", shortened(&e.to_string()))))?;
         Ok(model)
     }
 
