@@ -2,6 +2,7 @@
 //! networks of it are made of.
 
 mod continuous_conv;
+pub mod fused;
 mod global_pool;
 mod kernel_mlp;
 mod long_axis;

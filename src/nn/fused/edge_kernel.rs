@@ -1,0 +1,478 @@
+//! The fused separable continuous convolution on the host: for every output point, walk its
+//! neighbours, evaluate the kernel MLP in registers, multiply and accumulate. Nothing of size
+//! `[m, k, hidden]` or `[m, k, o]` is ever stored; the backward pass recomputes the kernel.
+//!
+//! The kernel's first layer is linear in `y_i - x_j`, so it splits into a per-output-point term
+//! `A_i = y_i W0 + b0` and a per-support-point term `B_j = x_j W0`, both computed once by the
+//! caller. Per neighbour slot `(i, s)` with support point `j = idx[i, s]` and weight `w_is`:
+//!
+//! ```text
+//! a   = act(A_i - B_j)                 [h]
+//! g   = a W1 + b1                      [o]
+//! h_i = sum_s w_is * g ⊙ P_j           [o]   (P = f W, the separable form's projection)
+//! ```
+//!
+//! Rows of the output are independent, so the forward pass runs rayon over blocks of output
+//! points. The backward pass scatters into support rows, so each rayon task owns its own
+//! accumulators, summed at the end.
+
+use rayon::prelude::*;
+
+/// Output points per rayon task in the forward pass.
+const ROWS_PER_TASK: usize = 64;
+
+/// The kernel MLP's hidden non-linearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EdgeActivation {
+    /// `max(0, x)`.
+    Relu,
+    /// `tanh(x)`.
+    Tanh,
+}
+
+/// Borrowed inputs of one fused convolution, all row-major f32 (indices already checked).
+#[derive(Clone, Copy)]
+pub struct EdgeProblem<'a> {
+    /// `A = y W0 + b0`, `[m, h]`.
+    pub query_terms: &'a [f32],
+    /// `B = x W0`, `[n, h]`.
+    pub support_terms: &'a [f32],
+    /// `P = f W`, `[n, o]`.
+    pub projected: &'a [f32],
+    /// The kernel's second layer, `[h, o]`.
+    pub w1: &'a [f32],
+    /// Its bias, `[o]`.
+    pub b1: &'a [f32],
+    /// Support indices `< n`, `[m, k]`.
+    pub indices: &'a [u32],
+    /// Per-slot weights `[m, k]`, or per-row weights `[m, 1]` when `row_weights` is set.
+    /// A zero weight skips the slot (padding).
+    pub weights: &'a [f32],
+    /// Whether `weights` holds one weight per row rather than per slot.
+    pub row_weights: bool,
+    /// Hidden non-linearity.
+    pub activation: EdgeActivation,
+    /// Output points.
+    pub m: usize,
+    /// Support points.
+    pub n: usize,
+    /// Slots per output point.
+    pub k: usize,
+    /// Hidden width.
+    pub h: usize,
+    /// Output features.
+    pub o: usize,
+}
+
+/// Gradients of one fused convolution with respect to its five float inputs.
+pub struct EdgeGradients {
+    /// `[m, h]`.
+    pub query_terms: Vec<f32>,
+    /// `[n, h]`.
+    pub support_terms: Vec<f32>,
+    /// `[n, o]`.
+    pub projected: Vec<f32>,
+    /// `[h, o]`.
+    pub w1: Vec<f32>,
+    /// `[o]`.
+    pub b1: Vec<f32>,
+}
+
+impl EdgeProblem<'_> {
+    /// Checks that every slice has the length its shape implies.
+    pub fn check(&self) {
+        let (m, n, k, h, o) = (self.m, self.n, self.k, self.h, self.o);
+        assert_eq!(self.query_terms.len(), m * h, "query terms must be [m = {m}, h = {h}]");
+        assert_eq!(self.support_terms.len(), n * h, "support terms must be [n = {n}, h = {h}]");
+        assert_eq!(self.projected.len(), n * o, "projected features must be [n = {n}, o = {o}]");
+        assert_eq!(self.w1.len(), h * o, "the kernel's second weight must be [h = {h}, o = {o}]");
+        assert_eq!(self.b1.len(), o, "the kernel's second bias must be [o = {o}]");
+        assert_eq!(self.indices.len(), m * k, "indices must be [m = {m}, k = {k}]");
+        let per_row = if self.row_weights { 1 } else { k };
+        assert_eq!(self.weights.len(), m * per_row, "weights must be [m = {m}, {per_row}]");
+    }
+
+    #[inline(always)]
+    fn weight(&self, i: usize, s: usize) -> f32 {
+        if self.row_weights { self.weights[i] } else { self.weights[i * self.k + s] }
+    }
+}
+
+/// The forward pass: `[m, o]`.
+pub fn edge_forward(p: &EdgeProblem) -> Vec<f32> {
+    p.check();
+    let mut out = vec![0.0f32; p.m * p.o];
+    if p.o == 0 {
+        return out;
+    }
+    out.par_chunks_mut(ROWS_PER_TASK * p.o).enumerate().for_each(|(chunk, rows)| {
+        let first = chunk * ROWS_PER_TASK;
+        dispatch_forward(p, first, rows);
+    });
+    out
+}
+
+/// The backward pass for the output gradient `grad_out` `[m, o]`.
+pub fn edge_backward(p: &EdgeProblem, grad_out: &[f32]) -> EdgeGradients {
+    p.check();
+    assert_eq!(grad_out.len(), p.m * p.o, "the output gradient must be [m = {}, o = {}]", p.m, p.o);
+    let (m, n, h, o) = (p.m, p.n, p.h, p.o);
+    let mut d_query = vec![0.0f32; m * h];
+    let tasks = rayon::current_num_threads().clamp(1, m.max(1));
+    let rows_per_task = m.div_ceil(tasks).max(1);
+    let partials: Vec<Partial> = d_query
+        .par_chunks_mut((rows_per_task * h).max(1))
+        .enumerate()
+        .map(|(task, d_query_rows)| {
+            let mut partial = Partial::zeros(n, h, o);
+            let first = task * rows_per_task;
+            dispatch_backward(p, grad_out, first, d_query_rows, &mut partial);
+            partial
+        })
+        .collect();
+    let total = reduce_partials(partials, n, h, o);
+    EdgeGradients { query_terms: d_query, support_terms: total.d_support, projected: total.d_projected, w1: total.d_w1, b1: total.d_b1 }
+}
+
+/// One task's share of the scattered gradients.
+struct Partial {
+    d_support: Vec<f32>,
+    d_projected: Vec<f32>,
+    d_w1: Vec<f32>,
+    d_b1: Vec<f32>,
+}
+
+impl Partial {
+    fn zeros(n: usize, h: usize, o: usize) -> Self {
+        Partial { d_support: vec![0.0; n * h], d_projected: vec![0.0; n * o], d_w1: vec![0.0; h * o], d_b1: vec![0.0; o] }
+    }
+}
+
+fn reduce_partials(mut partials: Vec<Partial>, n: usize, h: usize, o: usize) -> Partial {
+    let Some(mut total) = partials.pop() else { return Partial::zeros(n, h, o) };
+    for part in partials {
+        add_into(&mut total.d_support, &part.d_support);
+        add_into(&mut total.d_projected, &part.d_projected);
+        add_into(&mut total.d_w1, &part.d_w1);
+        add_into(&mut total.d_b1, &part.d_b1);
+    }
+    total
+}
+
+fn add_into(total: &mut [f32], part: &[f32]) {
+    total.par_chunks_mut(1 << 14).zip(part.par_chunks(1 << 14)).for_each(|(t, p)| {
+        for (a, b) in t.iter_mut().zip(p) {
+            *a += *b;
+        }
+    });
+}
+
+// ---- Specialisation: the same loops compiled for a few fixed output widths and for AVX2 /
+// AVX-512 where the CPU has them (chosen at run time), so that a row of `o` values lives in
+// vector registers.
+
+macro_rules! specialise {
+    ($name:ident, $body:ident, ($($arg:ident: $ty:ty),*)) => {
+        fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU supports the features the function is compiled for.
+                    return unsafe { with_widths!(avx512, $body, ($($arg),*)) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                    // SAFETY: as above.
+                    return unsafe { with_widths!(avx2, $body, ($($arg),*)) };
+                }
+            }
+            with_widths!(plain, $body, ($($arg),*))
+        }
+    };
+}
+
+/// Calls `$body::<O>` for the first argument's output width, in the `$isa` flavour.
+macro_rules! with_widths {
+    ($isa:ident, $body:ident, ($p:ident $(, $arg:ident)*)) => {
+        match $p.o {
+            8 => $isa::$body::<8>($p $(, $arg)*),
+            16 => $isa::$body::<16>($p $(, $arg)*),
+            32 => $isa::$body::<32>($p $(, $arg)*),
+            64 => $isa::$body::<64>($p $(, $arg)*),
+            _ => $isa::$body::<0>($p $(, $arg)*),
+        }
+    };
+}
+
+macro_rules! isa_module {
+    ($isa:ident, $($feature:literal),*) => {
+        mod $isa {
+            use super::*;
+            $(#[target_feature(enable = $feature)])*
+            pub(super) unsafe fn forward<const O: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+                forward_rows::<O>(p, first, out)
+            }
+            $(#[target_feature(enable = $feature)])*
+            pub(super) unsafe fn backward<const O: usize>(
+                p: &EdgeProblem,
+                grad_out: &[f32],
+                first: usize,
+                d_query: &mut [f32],
+                partial: &mut Partial,
+            ) {
+                backward_rows::<O>(p, grad_out, first, d_query, partial)
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+isa_module!(avx512, "avx512f", "avx2", "fma");
+#[cfg(target_arch = "x86_64")]
+isa_module!(avx2, "avx2", "fma");
+
+mod plain {
+    use super::*;
+    pub(super) fn forward<const O: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+        forward_rows::<O>(p, first, out)
+    }
+    pub(super) fn backward<const O: usize>(
+        p: &EdgeProblem,
+        grad_out: &[f32],
+        first: usize,
+        d_query: &mut [f32],
+        partial: &mut Partial,
+    ) {
+        backward_rows::<O>(p, grad_out, first, d_query, partial)
+    }
+}
+
+specialise!(dispatch_forward, forward, (p: &EdgeProblem, first: usize, out: &mut [f32]));
+specialise!(
+    dispatch_backward,
+    backward,
+    (p: &EdgeProblem, grad_out: &[f32], first: usize, d_query: &mut [f32], partial: &mut Partial)
+);
+
+/// Widest output row kept on the stack (the specialised widths).
+const STACK_O: usize = 64;
+
+#[inline(always)]
+fn activate(act: EdgeActivation, x: f32) -> f32 {
+    match act {
+        EdgeActivation::Relu => x.max(0.0),
+        EdgeActivation::Tanh => x.tanh(),
+    }
+}
+
+/// `y += a * x` over one row.
+#[inline(always)]
+fn axpy(a: f32, x: &[f32], y: &mut [f32]) {
+    for (yv, xv) in y.iter_mut().zip(x) {
+        *yv += a * *xv;
+    }
+}
+
+/// The forward pass over output rows `first..first + out.len() / o`. `O` is the output width
+/// when it is one of the specialised ones, 0 otherwise.
+#[inline(always)]
+fn forward_rows<const O: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+    let o = if O > 0 { O } else { p.o };
+    let (h, k) = (p.h, p.k);
+    let mut act = vec![0.0f32; h];
+    let mut heap_g = if O > 0 { Vec::new() } else { vec![0.0f32; o] };
+    let mut stack_g = [0.0f32; STACK_O];
+    let mut heap_acc = if O > 0 { Vec::new() } else { vec![0.0f32; o] };
+    let mut stack_acc = [0.0f32; STACK_O];
+    let b1 = &p.b1[..o];
+    for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
+        let i = first + r;
+        let acc: &mut [f32] = if O > 0 { &mut stack_acc[..o] } else { &mut heap_acc[..] };
+        acc.fill(0.0);
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        for s in 0..k {
+            let w = p.weight(i, s);
+            if w == 0.0 {
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let b_j = &p.support_terms[j * h..(j + 1) * h];
+            for t in 0..h {
+                act[t] = activate(p.activation, a_i[t] - b_j[t]);
+            }
+            let g: &mut [f32] = if O > 0 { &mut stack_g[..o] } else { &mut heap_g[..] };
+            g.copy_from_slice(b1);
+            for t in 0..h {
+                let a = act[t];
+                if a != 0.0 {
+                    axpy(a, &p.w1[t * o..(t + 1) * o], g);
+                }
+            }
+            let p_j = &p.projected[j * o..(j + 1) * o];
+            for c in 0..o {
+                acc[c] += w * g[c] * p_j[c];
+            }
+        }
+        out_row.copy_from_slice(acc);
+    }
+}
+
+/// The backward pass over output rows `first..first + d_query.len() / h`, accumulating the
+/// scattered gradients into `partial`.
+#[inline(always)]
+fn backward_rows<const O: usize>(
+    p: &EdgeProblem,
+    grad_out: &[f32],
+    first: usize,
+    d_query: &mut [f32],
+    partial: &mut Partial,
+) {
+    let o = if O > 0 { O } else { p.o };
+    let (h, k) = (p.h, p.k);
+    if h == 0 {
+        return;
+    }
+    // W1 transposed, [o, h], so that `W1 dg` is a sum of contiguous rows.
+    let mut w1t = vec![0.0f32; o * h];
+    for t in 0..h {
+        for c in 0..o {
+            w1t[c * h + t] = p.w1[t * o + c];
+        }
+    }
+    let b1 = &p.b1[..o];
+    // Per-row scratch: activations and their derivatives [k, h], kernel-output gradients [k, o].
+    let mut acts = vec![0.0f32; k * h];
+    let mut derivs = vec![0.0f32; k * h];
+    let mut dgs = vec![0.0f32; k * o];
+    let mut live = vec![false; k];
+    let mut heap_g = if O > 0 { Vec::new() } else { vec![0.0f32; o] };
+    let mut stack_g = [0.0f32; STACK_O];
+    let mut heap_row = if O > 0 { Vec::new() } else { vec![0.0f32; o] };
+    let mut stack_row = [0.0f32; STACK_O];
+    let mut d_act = vec![0.0f32; h];
+    for (r, d_a_i) in d_query.chunks_exact_mut(h).enumerate() {
+        let i = first + r;
+        let go = &grad_out[i * o..(i + 1) * o];
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        for s in 0..k {
+            let w = p.weight(i, s);
+            live[s] = w != 0.0;
+            if !live[s] {
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let b_j = &p.support_terms[j * h..(j + 1) * h];
+            let act = &mut acts[s * h..(s + 1) * h];
+            let deriv = &mut derivs[s * h..(s + 1) * h];
+            for t in 0..h {
+                let x = a_i[t] - b_j[t];
+                match p.activation {
+                    EdgeActivation::Relu => {
+                        act[t] = x.max(0.0);
+                        deriv[t] = if x > 0.0 { 1.0 } else { 0.0 };
+                    }
+                    EdgeActivation::Tanh => {
+                        let y = x.tanh();
+                        act[t] = y;
+                        deriv[t] = 1.0 - y * y;
+                    }
+                }
+            }
+            // Recompute the kernel output g [o].
+            let g: &mut [f32] = if O > 0 { &mut stack_g[..o] } else { &mut heap_g[..] };
+            g.copy_from_slice(b1);
+            for t in 0..h {
+                let a = act[t];
+                if a != 0.0 {
+                    axpy(a, &p.w1[t * o..(t + 1) * o], g);
+                }
+            }
+            // dP_j += w go ⊙ g;  dg = w go ⊙ P_j.
+            let p_j = &p.projected[j * o..(j + 1) * o];
+            let d_p_j = &mut partial.d_projected[j * o..(j + 1) * o];
+            let dg = &mut dgs[s * o..(s + 1) * o];
+            for c in 0..o {
+                let wg = w * go[c];
+                d_p_j[c] += wg * g[c];
+                dg[c] = wg * p_j[c];
+            }
+            for c in 0..o {
+                partial.d_b1[c] += dg[c];
+            }
+            // d pre-activation = (W1 dg) ⊙ act'.
+            d_act.fill(0.0);
+            for c in 0..o {
+                axpy(dg[c], &w1t[c * h..(c + 1) * h], &mut d_act);
+            }
+            let d_b_j = &mut partial.d_support[j * h..(j + 1) * h];
+            for t in 0..h {
+                let d = d_act[t] * deriv[t];
+                d_a_i[t] += d;
+                d_b_j[t] -= d;
+            }
+        }
+        // dW1 += acts^T dgs over this row's live slots, one W1 row at a time.
+        for t in 0..h {
+            let row: &mut [f32] = if O > 0 { &mut stack_row[..o] } else { &mut heap_row[..] };
+            row.fill(0.0);
+            let mut any = false;
+            for s in 0..k {
+                let a = acts[s * h + t];
+                if live[s] && a != 0.0 {
+                    axpy(a, &dgs[s * o..(s + 1) * o], row);
+                    any = true;
+                }
+            }
+            if any {
+                for (d, v) in partial.d_w1[t * o..(t + 1) * o].iter_mut().zip(row.iter()) {
+                    *d += *v;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A direct, unfused evaluation of the same sum.
+    fn naive(p: &EdgeProblem) -> Vec<f32> {
+        let mut out = vec![0.0; p.m * p.o];
+        for i in 0..p.m {
+            for s in 0..p.k {
+                let j = p.indices[i * p.k + s] as usize;
+                let w = p.weight(i, s);
+                let act: Vec<f32> = (0..p.h)
+                    .map(|t| activate(p.activation, p.query_terms[i * p.h + t] - p.support_terms[j * p.h + t]))
+                    .collect();
+                for c in 0..p.o {
+                    let g: f32 = p.b1[c] + (0..p.h).map(|t| act[t] * p.w1[t * p.o + c]).sum::<f32>();
+                    out[i * p.o + c] += w * g * p.projected[j * p.o + c];
+                }
+            }
+        }
+        out
+    }
+
+    fn values(len: usize, seed: u32) -> Vec<f32> {
+        (0..len).map(|x| (((x as u32).wrapping_mul(2654435761).wrapping_add(seed) >> 8) % 1000) as f32 / 500.0 - 1.0).collect()
+    }
+
+    #[test]
+    fn forward_matches_the_naive_sum_for_specialised_and_other_widths() {
+        for &(o, act) in &[(32, EdgeActivation::Relu), (7, EdgeActivation::Tanh), (16, EdgeActivation::Tanh)] {
+            let (m, n, k, h) = (70, 50, 5, 9);
+            let (qa, sb, pp, w1, b1) = (values(m * h, 1), values(n * h, 2), values(n * o, 3), values(h * o, 4), values(o, 5));
+            let indices: Vec<u32> = (0..m * k).map(|x| (x * 7 % n) as u32).collect();
+            let weights: Vec<f32> = (0..m * k).map(|x| if x % 4 == 3 { 0.0 } else { 0.25 }).collect();
+            let p = EdgeProblem {
+                query_terms: &qa, support_terms: &sb, projected: &pp, w1: &w1, b1: &b1, indices: &indices,
+                weights: &weights, row_weights: false, activation: act, m, n, k, h, o,
+            };
+            let (fast, slow) = (edge_forward(&p), naive(&p));
+            for (a, b) in fast.iter().zip(&slow) {
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o})");
+            }
+        }
+    }
+}

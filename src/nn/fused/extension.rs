@@ -1,0 +1,269 @@
+//! The fused edge convolution as a burn backend extension: a host (Rust + rayon) kernel for the
+//! Flex and NdArray backends, and a hand-written Autodiff backward that recomputes the kernel
+//! MLP instead of storing it.
+
+#![allow(deprecated)] // NdArray is deprecated in burn 0.22 but still supported here.
+
+use burn::backend::autodiff::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::tensor::{FloatTensor, IntTensor};
+use burn::backend::{Backend, DType, Flex, NdArray, TensorMetadata, backend_extension};
+use burn::tensor::{TensorData, try_read_sync};
+
+use super::edge_kernel::{EdgeActivation, EdgeProblem, edge_backward, edge_forward};
+
+/// The fused separable continuous convolution (see [`super::edge_kernel`] for the maths).
+#[backend_extension(Flex, NdArray, Autodiff)]
+pub trait FusedConvBackend: Backend {
+    /// `h_i = sum_s w_is * (act(A_i - B_j) W1 + b1) ⊙ P_j` with `j = indices[i, s]`.
+    ///
+    /// # Shapes
+    /// - query_terms `A`: `[m, h]`, support_terms `B`: `[n, h]`, projected `P`: `[n, o]`
+    /// - w1: `[h, o]`, b1: `[o]`
+    /// - indices: `[m, k]` (int, each `< n`)
+    /// - weights: `[m, k]` per slot or `[m, 1]` per row (a constant: no gradient)
+    /// - tanh: the hidden activation is tanh (ReLU otherwise)
+    /// - output: `[m, o]`
+    #[allow(clippy::too_many_arguments)]
+    fn fused_edge_conv(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self>;
+}
+
+impl FusedConvBackend for Flex {
+    fn fused_edge_conv(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
+    }
+}
+
+impl FusedConvBackend for NdArray {
+    fn fused_edge_conv(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
+    }
+}
+
+/// The inputs of one call, on backend `B`.
+#[derive(Clone, Debug)]
+struct HostInputs<B: Backend> {
+    query_terms: FloatTensor<B>,
+    support_terms: FloatTensor<B>,
+    projected: FloatTensor<B>,
+    w1: FloatTensor<B>,
+    b1: FloatTensor<B>,
+    indices: IntTensor<B>,
+    weights: FloatTensor<B>,
+    tanh: bool,
+}
+
+/// The inputs copied to host memory, with their sizes.
+struct HostData {
+    query_terms: Vec<f32>,
+    support_terms: Vec<f32>,
+    projected: Vec<f32>,
+    w1: Vec<f32>,
+    b1: Vec<f32>,
+    indices: Vec<u32>,
+    weights: Vec<f32>,
+    row_weights: bool,
+    activation: EdgeActivation,
+    dims: [usize; 5],
+}
+
+impl HostData {
+    fn problem(&self) -> EdgeProblem<'_> {
+        let [m, n, k, h, o] = self.dims;
+        EdgeProblem {
+            query_terms: &self.query_terms,
+            support_terms: &self.support_terms,
+            projected: &self.projected,
+            w1: &self.w1,
+            b1: &self.b1,
+            indices: &self.indices,
+            weights: &self.weights,
+            row_weights: self.row_weights,
+            activation: self.activation,
+            m,
+            n,
+            k,
+            h,
+            o,
+        }
+    }
+}
+
+fn dims2<T: TensorMetadata>(t: &T, what: &str) -> [usize; 2] {
+    let shape = t.shape();
+    assert_eq!(shape.num_dims(), 2, "{what} must be a matrix, got shape {shape:?}");
+    shape.dims::<2>()
+}
+
+fn read_floats<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
+    let data = try_read_sync(B::float_into_data(t))
+        .expect("CPU backends read synchronously")
+        .expect("reading a CPU tensor cannot fail");
+    data.convert::<f32>().into_vec::<f32>().expect("converted to f32")
+}
+
+/// Support indices as `u32`, each checked to be in `0..n`.
+fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
+    let data = try_read_sync(B::int_into_data(t))
+        .expect("CPU backends read synchronously")
+        .expect("reading a CPU tensor cannot fail");
+    let check = |x: i64| -> u32 {
+        assert!(x >= 0 && (x as usize) < n, "neighbour index {x} is outside the {n} support points");
+        x as u32
+    };
+    match data.dtype() {
+        DType::I64 => data.as_slice::<i64>().expect("i64").iter().map(|&x| check(x)).collect(),
+        DType::I32 => data.as_slice::<i32>().expect("i32").iter().map(|&x| check(x as i64)).collect(),
+        _ => data.convert::<i64>().as_slice::<i64>().expect("i64").iter().map(|&x| check(x)).collect(),
+    }
+}
+
+fn to_host<B: Backend>(inputs: HostInputs<B>) -> HostData {
+    let [m, h] = dims2(&inputs.query_terms, "query terms");
+    let [n, h2] = dims2(&inputs.support_terms, "support terms");
+    let [n2, o] = dims2(&inputs.projected, "projected features");
+    let [m2, k] = dims2(&inputs.indices, "indices");
+    let [m3, wk] = dims2(&inputs.weights, "weights");
+    assert!(h == h2 && n == n2 && m == m2 && m == m3, "fused conv: inconsistent sizes m = {m}, n = {n}, h = {h}");
+    assert!(wk == k || wk == 1, "fused conv: weights must be [m, k] or [m, 1], got [{m3}, {wk}]");
+    HostData {
+        query_terms: read_floats::<B>(inputs.query_terms),
+        support_terms: read_floats::<B>(inputs.support_terms),
+        projected: read_floats::<B>(inputs.projected),
+        w1: read_floats::<B>(inputs.w1),
+        b1: read_floats::<B>(inputs.b1),
+        indices: read_indices::<B>(inputs.indices, n),
+        weights: read_floats::<B>(inputs.weights),
+        row_weights: wk == 1 && k != 1,
+        activation: if inputs.tanh { EdgeActivation::Tanh } else { EdgeActivation::Relu },
+        dims: [m, n, k, h, o],
+    }
+}
+
+fn upload<B: Backend>(values: Vec<f32>, shape: Vec<usize>, device: &B::Device) -> FloatTensor<B> {
+    B::float_from_data(TensorData::new(values, shape), device)
+}
+
+/// Forward on any backend whose tensors can be read synchronously.
+fn host_forward<B: Backend>(inputs: HostInputs<B>) -> FloatTensor<B> {
+    let device = inputs.query_terms.device();
+    let host = to_host(inputs);
+    let [m, _, _, _, o] = host.dims;
+    upload::<B>(edge_forward(&host.problem()), vec![m, o], &device)
+}
+
+/// Gradients for (query terms, support terms, projected, w1, b1).
+fn host_backward<B: Backend>(inputs: HostInputs<B>, grad: FloatTensor<B>) -> [FloatTensor<B>; 5] {
+    let device = inputs.query_terms.device();
+    let host = to_host(inputs);
+    let grad = read_floats::<B>(grad);
+    let [m, n, _, h, o] = host.dims;
+    let g = edge_backward(&host.problem(), &grad);
+    [
+        upload::<B>(g.query_terms, vec![m, h], &device),
+        upload::<B>(g.support_terms, vec![n, h], &device),
+        upload::<B>(g.projected, vec![n, o], &device),
+        upload::<B>(g.w1, vec![h, o], &device),
+        upload::<B>(g.b1, vec![o], &device),
+    ]
+}
+
+/// Backward of [`FusedConvBackend::fused_edge_conv`]: keeps only the (small) inputs and
+/// recomputes every per-edge value.
+#[derive(Debug)]
+struct FusedEdgeConvBackward;
+
+impl<B: Backend> Backward<B, 5> for FusedEdgeConvBackward {
+    type State = HostInputs<B>;
+
+    fn backward(self, ops: Ops<Self::State, 5>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let grad = grads.consume::<B>(&ops.node);
+        let computed = host_backward::<B>(ops.state, grad);
+        for (parent, gradient) in ops.parents.into_iter().zip(computed) {
+            if let Some(node) = parent {
+                grads.register::<B>(node.id, gradient);
+            }
+        }
+    }
+}
+
+impl<B: Backend + FusedConvBackend, C: CheckpointStrategy> FusedConvBackend for Autodiff<B, C> {
+    fn fused_edge_conv(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        let nodes = [query_terms.node(), support_terms.node(), projected.node(), w1.node(), b1.node()];
+        let weights = weights.into_primitive();
+        match FusedEdgeConvBackward.prepare::<C>(nodes).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let state = HostInputs::<B> {
+                    query_terms: query_terms.primitive().clone(),
+                    support_terms: support_terms.primitive().clone(),
+                    projected: projected.primitive().clone(),
+                    w1: w1.primitive().clone(),
+                    b1: b1.primitive().clone(),
+                    indices: indices.clone(),
+                    weights: weights.clone(),
+                    tanh,
+                };
+                let output = B::fused_edge_conv(
+                    query_terms.into_primitive(),
+                    support_terms.into_primitive(),
+                    projected.into_primitive(),
+                    w1.into_primitive(),
+                    b1.into_primitive(),
+                    indices,
+                    weights,
+                    tanh,
+                );
+                prep.finish(state, output)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::fused_edge_conv(
+                query_terms.into_primitive(),
+                support_terms.into_primitive(),
+                projected.into_primitive(),
+                w1.into_primitive(),
+                b1.into_primitive(),
+                indices,
+                weights,
+                tanh,
+            )),
+        }
+    }
+}

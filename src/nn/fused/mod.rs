@@ -1,0 +1,14 @@
+//! The fused continuous convolution: the same layer as [`ContinuousConv::forward`], computed
+//! without materialising any per-edge tensor, as a burn backend extension with a hand-written
+//! backward. See [`ContinuousConv::forward_fused`].
+//!
+//! [`ContinuousConv::forward`]: super::ContinuousConv::forward
+//! [`ContinuousConv::forward_fused`]: super::ContinuousConv::forward_fused
+
+mod edge_kernel;
+mod extension;
+mod fused_conv;
+
+pub use edge_kernel::{EdgeActivation, EdgeGradients, EdgeProblem, edge_backward, edge_forward};
+pub use extension::FusedConvBackend;
+pub use fused_conv::{fused_edge_conv, fused_supported};

@@ -1,0 +1,145 @@
+//! The fused continuous convolution against the plain-tensor-op reference: forward and every
+//! gradient (features, support and query positions, the separable weight, every kernel MLP
+//! weight and bias, the output bias) on each CPU backend, at more than 2^16 neighbour entries.
+
+mod common;
+
+use burn::tensor::{Device, Tensor};
+use common::{assert_close, host, tensor2};
+use pccn::DeviceChoice;
+use pccn::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+use pccn::nn::{ContinuousConv, ContinuousConvConfig, KernelActivation, NeighborTensors};
+use pccn::rng::SplitMix64;
+
+const D: usize = 3;
+
+struct Case {
+    features: Vec<f32>,
+    support: Vec<f32>,
+    queries: Vec<f32>,
+    neighbors: NeighborTensors,
+    probe: Vec<f32>,
+    n: usize,
+    m: usize,
+    f: usize,
+    o: usize,
+}
+
+/// Two clouds, output points distinct from the support points; `window` decides whether slots
+/// are masked.
+fn case(device: &Device, n: usize, m: usize, f: usize, o: usize, window: NeighborWindow) -> Case {
+    let mut rng = SplitMix64::new(5);
+    let support = rng.uniform_vec(n * D, 0.0, 4.0);
+    let queries = rng.uniform_vec(m * D, 0.0, 4.0);
+    let support_batch = CloudBatch { coords: support.clone(), dim: D, offsets: vec![0, n / 3, n] };
+    let query_batch = CloudBatch { coords: queries.clone(), dim: D, offsets: vec![0, m / 2, m] };
+    let found = search_neighbors(&support_batch, &query_batch, window).unwrap();
+    Case {
+        features: rng.normal_vec(n * f),
+        support,
+        queries,
+        neighbors: NeighborTensors::new(&found, device),
+        probe: rng.normal_vec(m * o),
+        n,
+        m,
+        f,
+        o,
+    }
+}
+
+/// Output and gradients of `L = sum(output * probe)`, in a fixed order with names.
+fn evaluate(layer: &ContinuousConv, c: &Case, device: &Device, fused: bool) -> Vec<(String, Vec<f32>)> {
+    let features = tensor2(c.features.clone(), c.n, c.f, device).require_grad();
+    let support = tensor2(c.support.clone(), c.n, D, device).require_grad();
+    let queries = tensor2(c.queries.clone(), c.m, D, device).require_grad();
+    let out = if fused {
+        layer.forward_fused(features.clone(), support.clone(), queries.clone(), &c.neighbors)
+    } else {
+        layer.forward(features.clone(), support.clone(), queries.clone(), &c.neighbors)
+    };
+    let loss = (out.clone() * tensor2(c.probe.clone(), c.m, c.o, device)).sum();
+    let grads = loss.backward();
+    let g2 = |name: &str, t: &Tensor<2>| (name.to_string(), host(t.grad(&grads).expect(name)));
+    let g1 = |name: &str, t: &Tensor<1>| (name.to_string(), host(t.grad(&grads).expect(name)));
+    let mut results = vec![("output".to_string(), host(out))];
+    results.push(g2("d features", &features));
+    results.push(g2("d support", &support));
+    results.push(g2("d queries", &queries));
+    results.push(g2("d weight", &layer.weight.as_ref().unwrap().weight.val()));
+    for (i, l) in layer.kernel.layers.iter().enumerate() {
+        results.push(g2(&format!("d kernel weight {i}"), &l.weight.val()));
+        results.push(g1(&format!("d kernel bias {i}"), &l.bias.as_ref().unwrap().val()));
+    }
+    if let Some(bias) = &layer.bias {
+        results.push(g1("d bias", &bias.val()));
+    }
+    results
+}
+
+fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: NeighborWindow, normalize: bool) {
+    let device = device_choice.autodiff_device();
+    device.seed(3);
+    let (n, m, f, o) = (3000, 2800, 6, 32);
+    let c = case(&device, n, m, f, o, window);
+    assert!(c.neighbors.dims()[0] * c.neighbors.dims()[1] > 1 << 16, "the test needs more than 2^16 entries");
+    let layer = ContinuousConvConfig::new(f, o)
+        .with_kernel_hidden(vec![16])
+        .with_kernel_activation(activation)
+        .with_normalize(normalize)
+        .init(&device);
+    assert!(layer.fuses_on(&device));
+    let reference = evaluate(&layer, &c, &device, false);
+    let fused = evaluate(&layer, &c, &device, true);
+    for ((name, want), (_, got)) in reference.iter().zip(&fused) {
+        assert_close(&format!("{device_choice} {activation:?} {name}"), want, got, 2e-4);
+    }
+}
+
+#[test]
+fn fused_matches_the_reference_on_cpu_backends_knn() {
+    for device in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+        compare(device, KernelActivation::Relu, NeighborWindow::Knn { k: 24 }, true);
+        compare(device, KernelActivation::Tanh, NeighborWindow::Knn { k: 24 }, false);
+    }
+}
+
+#[test]
+fn fused_matches_the_reference_with_masked_slots() {
+    // A radius window leaves some slots empty; the mask and the 1/|S| normalisation apply.
+    let window = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
+    for device in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+        compare(device, KernelActivation::Tanh, window, true);
+        compare(device, KernelActivation::Relu, window, false);
+    }
+}
+
+#[test]
+fn fused_forward_without_autodiff_matches() {
+    for choice in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+        let device = choice.device();
+        device.seed(1);
+        let c = case(&device, 500, 400, 4, 8, NeighborWindow::Knn { k: 10 });
+        let layer = ContinuousConvConfig::new(4, 8).init(&device);
+        let support = tensor2(c.support.clone(), c.n, D, &device);
+        let queries = tensor2(c.queries.clone(), c.m, D, &device);
+        let features = tensor2(c.features.clone(), c.n, c.f, &device);
+        let want = host(layer.forward(features.clone(), support.clone(), queries.clone(), &c.neighbors));
+        let got = host(layer.forward_fused(features, support, queries, &c.neighbors));
+        assert_close(&format!("{choice} inference"), &want, &got, 1e-5);
+    }
+}
+
+#[test]
+fn unsupported_layers_fall_back_to_the_reference() {
+    let device = DeviceChoice::Flex.device();
+    let c = case(&device, 100, 80, 3, 4, NeighborWindow::Knn { k: 5 });
+    // Two hidden kernel layers: not fused, same answer.
+    let layer = ContinuousConvConfig::new(3, 4).with_kernel_hidden(vec![8, 8]).init(&device);
+    assert!(!layer.fuses_on(&device));
+    let support = tensor2(c.support.clone(), c.n, D, &device);
+    let queries = tensor2(c.queries.clone(), c.m, D, &device);
+    let features = tensor2(c.features.clone(), c.n, c.f, &device);
+    let want = host(layer.forward(features.clone(), support.clone(), queries.clone(), &c.neighbors));
+    let got = host(layer.forward_fused(features, support, queries, &c.neighbors));
+    assert_eq!(want, got);
+}
