@@ -7,7 +7,7 @@ use std::path::Path;
 
 use common::assert_close;
 use pccn::DeviceChoice;
-use pccn::bench::{LayerBench, run_layer_bench};
+use pccn::bench::{ConvPath, LayerBench, run_layer_bench};
 use pccn::io::read_npy;
 
 fn load(dir: &Path, name: &str) -> (Vec<usize>, Vec<f32>) {
@@ -26,6 +26,7 @@ fn dumped_record_reproduces_output_and_feature_gradient() {
         reps: 1,
         seed: 9,
         device: DeviceChoice::Flex,
+        path: ConvPath::Reference,
         dump: Some(dir.clone()),
     };
     let line = run_layer_bench(&opts).unwrap();

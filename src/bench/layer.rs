@@ -7,6 +7,7 @@ use std::time::Instant;
 use burn::tensor::{Tensor, TensorData};
 use serde_json::json;
 
+use super::conv_path::ConvPath;
 use super::layer_dump::dump_layer_evaluation;
 use super::{median_ms, peak_rss_mb, round2};
 use crate::device::DeviceChoice;
@@ -32,6 +33,8 @@ pub struct LayerBench {
     pub seed: u64,
     /// Where to run.
     pub device: DeviceChoice,
+    /// Fused kernel or reference.
+    pub path: ConvPath,
     /// Write a self-describing record of one evaluation here.
     pub dump: Option<PathBuf>,
 }
@@ -73,7 +76,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
         let input = Tensor::<2>::from_data(TensorData::new(features.clone(), [n, c]), &device).require_grad();
         device.sync().ok();
         let t0 = Instant::now();
-        let output = layer.forward(input.clone(), positions.clone(), positions.clone(), &neighbors);
+        let output = opts.path.forward(&layer, input.clone(), positions.clone(), positions.clone(), &neighbors);
         // Reading a value back is the one wait that every backend honours (lazy ones included).
         let _ = output.clone().slice([0..1, 0..1]).into_data();
         device.sync().ok();
@@ -95,6 +98,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
     Ok(json!({
         "bench": "layer",
         "impl": "pccn",
+        "path": opts.path.name(),
         "device": opts.device.name(),
         "points": n,
         "neighbors": opts.neighbors,

@@ -1,11 +1,19 @@
 //! Measurements behind `pccn-bench`: each run returns one JSON object.
 
+mod bench_net;
+mod conv_path;
+mod infer;
 mod knn;
 mod layer;
 mod layer_dump;
+mod train_step;
 
+pub use bench_net::BenchNet;
+pub use conv_path::ConvPath;
+pub use infer::{InferBench, run_infer_bench};
 pub use knn::{KnnBench, run_knn_bench};
 pub use layer::{LayerBench, run_layer_bench};
+pub use train_step::{TrainStepBench, run_train_step_bench};
 
 use std::time::Instant;
 

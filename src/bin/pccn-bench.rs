@@ -5,7 +5,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use pccn::DeviceChoice;
-use pccn::bench::{KnnBench, LayerBench, run_knn_bench, run_layer_bench};
+use pccn::bench::{
+    ConvPath, InferBench, KnnBench, LayerBench, TrainStepBench, run_infer_bench, run_knn_bench, run_layer_bench,
+    run_train_step_bench,
+};
 
 #[derive(Parser)]
 #[command(name = "pccn-bench", version, about = "Measure pccn's neighbour search and layers")]
@@ -57,9 +60,75 @@ enum Command {
         /// Where to run.
         #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
         device: DeviceChoice,
+        /// The fused kernel or the plain-tensor-op reference.
+        #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
+        path: ConvPath,
         /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
         #[arg(long, value_name = "DIR")]
         dump: Option<PathBuf>,
+    },
+    /// The baseline's 8-layer network over a real scan, neighbour search included.
+    Infer {
+        /// A `.bin` scan: float32 x, y, z, intensity per point (the four input features).
+        #[arg(long)]
+        frame: PathBuf,
+        /// K nearest neighbours per point.
+        #[arg(long, default_value_t = 50)]
+        neighbors: usize,
+        /// Hidden features.
+        #[arg(long, default_value_t = 32)]
+        channels: usize,
+        /// Convolution layers.
+        #[arg(long, default_value_t = 8)]
+        layers: usize,
+        /// Hidden width of every kernel MLP.
+        #[arg(long, default_value_t = 32)]
+        kernel_hidden: usize,
+        /// Timed repetitions after one warm-up.
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Keep the batch norms instead of folding them into the convolutions.
+        #[arg(long)]
+        no_fold: bool,
+        /// The fused kernel or the plain-tensor-op reference.
+        #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
+        path: ConvPath,
+        /// Seed of the weights.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to run.
+        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        device: DeviceChoice,
+    },
+    /// One Adam step (forward, cross entropy, backward, update) of the 8-layer network.
+    TrainStep {
+        /// Points in the cloud (uniform in a 10 m cube).
+        #[arg(long, default_value_t = 16384)]
+        points: usize,
+        /// K nearest neighbours per point.
+        #[arg(long, default_value_t = 32)]
+        neighbors: usize,
+        /// Input and hidden features.
+        #[arg(long, default_value_t = 32)]
+        channels: usize,
+        /// Convolution layers.
+        #[arg(long, default_value_t = 8)]
+        layers: usize,
+        /// Hidden width of every kernel MLP.
+        #[arg(long, default_value_t = 32)]
+        kernel_hidden: usize,
+        /// Timed steps after one warm-up.
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// The fused kernel or the plain-tensor-op reference.
+        #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
+        path: ConvPath,
+        /// Seed of the cloud, features, labels and weights.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to run.
+        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        device: DeviceChoice,
     },
 }
 
@@ -69,10 +138,20 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
             anyhow::ensure!(k > 0, "--k must be at least 1");
             run_knn_bench(&KnnBench { input, k, reps, device, dump })?
         }
-        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, dump } => {
+        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump } => {
             anyhow::ensure!(points > 0 && neighbors > 0 && channels > 0 && kernel_hidden > 0,
                 "--points, --neighbors, --channels and --kernel-hidden must be at least 1");
-            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, dump })?
+            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump })?
+        }
+        Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, path, seed, device } => {
+            anyhow::ensure!(neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
+                "--neighbors, --channels, --layers and --kernel-hidden must be at least 1");
+            run_infer_bench(&InferBench { frame, neighbors, channels, layers, kernel_hidden, reps, fold: !no_fold, path, seed, device })?
+        }
+        Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device } => {
+            anyhow::ensure!(points > 0 && neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
+                "--points, --neighbors, --channels, --layers and --kernel-hidden must be at least 1");
+            run_train_step_bench(&TrainStepBench { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device })?
         }
     })
 }

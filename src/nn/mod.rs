@@ -2,6 +2,7 @@
 //! networks of it are made of.
 
 mod continuous_conv;
+mod fold_batch_norm;
 pub mod fused;
 mod global_pool;
 mod kernel_mlp;
@@ -10,6 +11,7 @@ mod neighbor_tensors;
 mod residual_block;
 
 pub use continuous_conv::{ContinuousConv, ContinuousConvConfig, KernelForm};
+pub use fold_batch_norm::{batch_norm_affine, fold_batch_norm};
 pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
 pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows};
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};

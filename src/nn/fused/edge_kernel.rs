@@ -93,7 +93,7 @@ impl EdgeProblem<'_> {
     }
 
     #[inline(always)]
-    fn weight(&self, i: usize, s: usize) -> f32 {
+    pub(super) fn weight(&self, i: usize, s: usize) -> f32 {
         if self.row_weights { self.weights[i] } else { self.weights[i * self.k + s] }
     }
 }
@@ -135,7 +135,7 @@ pub fn edge_backward(p: &EdgeProblem, grad_out: &[f32]) -> EdgeGradients {
 }
 
 /// One task's share of the scattered gradients.
-struct Partial {
+pub(super) struct Partial {
     d_support: Vec<f32>,
     d_projected: Vec<f32>,
     d_w1: Vec<f32>,
@@ -167,97 +167,55 @@ fn add_into(total: &mut [f32], part: &[f32]) {
     });
 }
 
-// ---- Specialisation: the same loops compiled for a few fixed output widths and for AVX2 /
-// AVX-512 where the CPU has them (chosen at run time), so that a row of `o` values lives in
-// vector registers.
+// ---- Dispatch: explicit AVX2/FMA code for output widths of 8, 16, 32 or 64 (a row of `o`
+// values held in vector registers), portable scalar loops otherwise.
 
-macro_rules! specialise {
-    ($name:ident, $body:ident, ($($arg:ident: $ty:ty),*)) => {
-        fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU supports the features the function is compiled for.
-                    return unsafe { with_widths!(avx512, $body, ($($arg),*)) };
-                }
-                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                    // SAFETY: as above.
-                    return unsafe { with_widths!(avx2, $body, ($($arg),*)) };
-                }
+fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::edge_simd::available() {
+        // SAFETY: `available` checked that the CPU has AVX2 and FMA.
+        let done = unsafe {
+            match p.o {
+                8 => super::edge_simd::forward::<1>(p, first, out),
+                16 => super::edge_simd::forward::<2>(p, first, out),
+                32 => super::edge_simd::forward::<4>(p, first, out),
+                64 => super::edge_simd::forward::<8>(p, first, out),
+                _ => false,
             }
-            with_widths!(plain, $body, ($($arg),*))
+        };
+        if done {
+            return;
         }
-    };
-}
-
-/// Calls `$body::<O>` for the first argument's output width, in the `$isa` flavour.
-macro_rules! with_widths {
-    ($isa:ident, $body:ident, ($p:ident $(, $arg:ident)*)) => {
-        match $p.o {
-            8 => $isa::$body::<8>($p $(, $arg)*),
-            16 => $isa::$body::<16>($p $(, $arg)*),
-            32 => $isa::$body::<32>($p $(, $arg)*),
-            64 => $isa::$body::<64>($p $(, $arg)*),
-            _ => $isa::$body::<0>($p $(, $arg)*),
-        }
-    };
-}
-
-macro_rules! isa_module {
-    ($isa:ident, $($feature:literal),*) => {
-        mod $isa {
-            use super::*;
-            $(#[target_feature(enable = $feature)])*
-            pub(super) unsafe fn forward<const O: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
-                forward_rows::<O>(p, first, out)
-            }
-            $(#[target_feature(enable = $feature)])*
-            pub(super) unsafe fn backward<const O: usize>(
-                p: &EdgeProblem,
-                grad_out: &[f32],
-                first: usize,
-                d_query: &mut [f32],
-                partial: &mut Partial,
-            ) {
-                backward_rows::<O>(p, grad_out, first, d_query, partial)
-            }
-        }
-    };
-}
-
-#[cfg(target_arch = "x86_64")]
-isa_module!(avx512, "avx512f", "avx2", "fma");
-#[cfg(target_arch = "x86_64")]
-isa_module!(avx2, "avx2", "fma");
-
-mod plain {
-    use super::*;
-    pub(super) fn forward<const O: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
-        forward_rows::<O>(p, first, out)
     }
-    pub(super) fn backward<const O: usize>(
-        p: &EdgeProblem,
-        grad_out: &[f32],
-        first: usize,
-        d_query: &mut [f32],
-        partial: &mut Partial,
-    ) {
-        backward_rows::<O>(p, grad_out, first, d_query, partial)
-    }
+    forward_rows::<0>(p, first, out)
 }
 
-specialise!(dispatch_forward, forward, (p: &EdgeProblem, first: usize, out: &mut [f32]));
-specialise!(
-    dispatch_backward,
-    backward,
-    (p: &EdgeProblem, grad_out: &[f32], first: usize, d_query: &mut [f32], partial: &mut Partial)
-);
+fn dispatch_backward(p: &EdgeProblem, grad_out: &[f32], first: usize, d_query: &mut [f32], partial: &mut Partial) {
+    #[cfg(target_arch = "x86_64")]
+    if super::edge_simd::available() {
+        // SAFETY: as above.
+        let done = unsafe {
+            let (dp, ds, dw, db) = (&mut partial.d_projected, &mut partial.d_support, &mut partial.d_w1, &mut partial.d_b1);
+            match p.o {
+                8 => super::edge_simd::backward::<1>(p, grad_out, first, d_query, dp, ds, dw, db),
+                16 => super::edge_simd::backward::<2>(p, grad_out, first, d_query, dp, ds, dw, db),
+                32 => super::edge_simd::backward::<4>(p, grad_out, first, d_query, dp, ds, dw, db),
+                64 => super::edge_simd::backward::<8>(p, grad_out, first, d_query, dp, ds, dw, db),
+                _ => false,
+            }
+        };
+        if done {
+            return;
+        }
+    }
+    backward_rows::<0>(p, grad_out, first, d_query, partial)
+}
 
 /// Widest output row kept on the stack (the specialised widths).
 const STACK_O: usize = 64;
 
 #[inline(always)]
-fn activate(act: EdgeActivation, x: f32) -> f32 {
+pub(super) fn activate(act: EdgeActivation, x: f32) -> f32 {
     match act {
         EdgeActivation::Relu => x.max(0.0),
         EdgeActivation::Tanh => x.tanh(),

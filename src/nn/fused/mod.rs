@@ -6,6 +6,7 @@
 //! [`ContinuousConv::forward_fused`]: super::ContinuousConv::forward_fused
 
 mod edge_kernel;
+mod edge_simd;
 mod extension;
 mod fused_conv;
 

@@ -1,0 +1,92 @@
+//! `pccn-bench infer`: the baseline's 8-layer network over a real lidar scan, neighbour search
+//! included and reported separately.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use burn::tensor::{Tensor, TensorData};
+use serde_json::json;
+
+use super::bench_net::BenchNet;
+use super::conv_path::ConvPath;
+use super::{elapsed_ms, median_ms, peak_rss_mb, round2, to_vec};
+use crate::device::DeviceChoice;
+use crate::error::Result;
+use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex};
+use crate::io::read_velodyne_bin;
+use crate::nn::NeighborTensors;
+
+/// Options of one inference measurement.
+#[derive(Clone, Debug)]
+pub struct InferBench {
+    /// A velodyne `.bin` scan (float32 x, y, z, intensity); the features are all four values.
+    pub frame: PathBuf,
+    /// K nearest neighbours per point.
+    pub neighbors: usize,
+    /// Features of every hidden layer.
+    pub channels: usize,
+    /// Convolution layers.
+    pub layers: usize,
+    /// Hidden width of every kernel MLP.
+    pub kernel_hidden: usize,
+    /// Timed repetitions (after one warm-up).
+    pub reps: usize,
+    /// Fold every batch norm into its convolution first.
+    pub fold: bool,
+    /// Fused kernel or reference.
+    pub path: ConvPath,
+    /// Seed of the weights.
+    pub seed: u64,
+    /// Where to run.
+    pub device: DeviceChoice,
+}
+
+/// Times neighbour search (tree build, 50-NN query, upload) and the network's forward pass.
+pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
+    let scan = read_velodyne_bin(&opts.frame)?;
+    let n = scan.len() / 4;
+    let xyz: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let device = opts.device.device();
+    device.seed(opts.seed);
+
+    let t = Instant::now();
+    let cloud = CloudBatch::single(xyz.clone(), 3);
+    let index = SupportIndex::build(&cloud)?;
+    let found = index.query(&cloud, NeighborWindow::Knn { k: opts.neighbors })?;
+    let neighbors = NeighborTensors::new(&found, &device);
+    let _ = neighbors.indices.clone().slice([0..1, 0..1]).into_data();
+    let knn_ms = elapsed_ms(t);
+    drop(found);
+
+    let positions = Tensor::<2>::from_data(TensorData::new(xyz, [n, 3]), &device);
+    let features = Tensor::<2>::from_data(TensorData::new(scan, [n, 4]), &device);
+    let net = BenchNet::new(4, opts.channels, opts.layers, opts.kernel_hidden, 13, &device);
+    let net = if opts.fold { net.fold_batch_norm() } else { net };
+
+    let mut times = vec![];
+    for rep in 0..=opts.reps {
+        let t0 = Instant::now();
+        let logits = net.forward(features.clone(), positions.clone(), &neighbors, opts.path);
+        let _ = to_vec(logits.slice([0..1, 0..1]));
+        if rep > 0 {
+            times.push(elapsed_ms(t0));
+        }
+    }
+    let forward_ms = median_ms(times);
+    Ok(json!({
+        "bench": "infer",
+        "impl": "pccn",
+        "path": opts.path.name(),
+        "device": opts.device.name(),
+        "points": n,
+        "neighbors": opts.neighbors,
+        "channels": opts.channels,
+        "layers": opts.layers,
+        "folded_batch_norm": opts.fold,
+        "threads": rayon::current_num_threads(),
+        "knn_ms": round2(knn_ms),
+        "forward_ms": round2(forward_ms),
+        "total_ms": round2(knn_ms + forward_ms),
+        "peak_rss_mb": peak_rss_mb().map(round2),
+    }))
+}

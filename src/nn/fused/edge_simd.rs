@@ -1,0 +1,299 @@
+//! AVX2 + FMA versions of the edge kernel's loops, for output widths `o = 8 * N` (N = 1, 2, 4,
+//! 8): a row of `o` values lives in `N` vector registers. Hidden activations are compacted to
+//! their non-zero entries first (half of them under ReLU), so no FLOP is spent on a zero and no
+//! branch depends on the data.
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+
+use super::edge_kernel::{EdgeActivation, EdgeProblem, activate};
+
+/// Whether this CPU can run the functions here.
+pub(super) fn available() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn load<const N: usize>(row: *const f32) -> [__m256; N] {
+    // SAFETY (all helpers): callers pass pointers to at least 8 * N valid floats.
+    let mut v = [_mm256_setzero_ps(); N];
+    for (l, x) in v.iter_mut().enumerate() {
+        *x = unsafe { _mm256_loadu_ps(row.add(8 * l)) };
+    }
+    v
+}
+
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn store<const N: usize>(row: *mut f32, v: &[__m256; N]) {
+    for (l, x) in v.iter().enumerate() {
+        unsafe { _mm256_storeu_ps(row.add(8 * l), *x) };
+    }
+}
+
+/// `v += a * row`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fma_row<const N: usize>(v: &mut [__m256; N], a: __m256, row: *const f32) {
+    for (l, x) in v.iter_mut().enumerate() {
+        *x = _mm256_fmadd_ps(a, unsafe { _mm256_loadu_ps(row.add(8 * l)) }, *x);
+    }
+}
+
+/// How many slots ahead the support rows are prefetched: the neighbours of a point are
+/// scattered over memory, and the kernel is otherwise waiting on those loads.
+const PREFETCH_AHEAD: usize = 3;
+
+/// Asks for the cache lines of `len` floats at `row`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn prefetch(row: *const f32, len: usize) {
+    let mut offset = 0;
+    while offset < len {
+        // A prefetch is a hint: it never faults, whatever the address.
+        _mm_prefetch::<_MM_HINT_T0>(row.wrapping_add(offset) as *const i8);
+        offset += 16;
+    }
+}
+
+/// Prefetches the rows of the slot `ahead` flat slots after `(i, s)` in `rows` (each `width`
+/// floats wide), if there is one.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn prefetch_slot(p: &EdgeProblem, flat: usize, rows: &[*const f32], widths: &[usize]) {
+    let target = flat + PREFETCH_AHEAD;
+    if target < p.indices.len() {
+        let j = p.indices[target] as usize;
+        for (row, &width) in rows.iter().zip(widths) {
+            prefetch(row.wrapping_add(j * width), width);
+        }
+    }
+}
+
+/// Sum of the 8 lanes.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hsum(v: __m256) -> f32 {
+    let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+    let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 0b01));
+    _mm_cvtss_f32(s)
+}
+
+/// Activations of one slot into `act` `[h]`; the indices of the non-zero ones into `live`,
+/// returning their count. With `deriv`, also the activation's derivative.
+#[inline(always)]
+fn activations(
+    p: &EdgeProblem,
+    a_i: &[f32],
+    b_j: &[f32],
+    act: &mut [f32],
+    deriv: Option<&mut [f32]>,
+    live: &mut [u32],
+) -> usize {
+    let h = p.h;
+    match deriv {
+        None => {
+            for t in 0..h {
+                act[t] = activate(p.activation, a_i[t] - b_j[t]);
+            }
+        }
+        Some(deriv) => {
+            for t in 0..h {
+                let x = a_i[t] - b_j[t];
+                match p.activation {
+                    EdgeActivation::Relu => {
+                        act[t] = x.max(0.0);
+                        deriv[t] = if x > 0.0 { 1.0 } else { 0.0 };
+                    }
+                    EdgeActivation::Tanh => {
+                        let y = x.tanh();
+                        act[t] = y;
+                        deriv[t] = 1.0 - y * y;
+                    }
+                }
+            }
+        }
+    }
+    let mut count = 0;
+    for t in 0..h {
+        live[count] = t as u32;
+        count += (act[t] != 0.0) as usize;
+    }
+    count
+}
+
+/// `g = b1 + sum_{t live} act[t] W1[t, :]`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn kernel_row<const N: usize>(p: &EdgeProblem, act: &[f32], live: &[u32]) -> [__m256; N] {
+    let o = 8 * N;
+    let mut g = unsafe { load::<N>(p.b1.as_ptr()) };
+    let w1 = p.w1.as_ptr();
+    for &t in live {
+        let t = t as usize;
+        unsafe { fma_row(&mut g, _mm256_set1_ps(act[t]), w1.add(t * o)) };
+    }
+    g
+}
+
+/// Forward over rows `first..`; returns false (doing nothing) when `o != 8 * N`.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA ([`available`]); `p` must have passed `check`.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn forward<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
+    let o = 8 * N;
+    if p.o != o {
+        return false;
+    }
+    let (h, k) = (p.h, p.k);
+    let mut act = vec![0.0f32; h];
+    let mut live = vec![0u32; h + 1];
+    for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
+        let i = first + r;
+        let mut acc = [_mm256_setzero_ps(); N];
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        for s in 0..k {
+            prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
+            let w = p.weight(i, s);
+            if w == 0.0 {
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let count = activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live);
+            let g = unsafe { kernel_row::<N>(p, &act, &live[..count]) };
+            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
+            let wv = _mm256_set1_ps(w);
+            for l in 0..N {
+                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g[l]), p_j[l], acc[l]);
+            }
+        }
+        unsafe { store(out_row.as_mut_ptr(), &acc) };
+    }
+    true
+}
+
+/// Backward over rows `first..first + d_query.len() / h`, accumulating the scattered
+/// gradients; returns false (doing nothing) when `o != 8 * N`.
+///
+/// # Safety
+/// As [`forward`]; the accumulators must have the sizes of their tensors.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn backward<const N: usize>(
+    p: &EdgeProblem,
+    grad_out: &[f32],
+    first: usize,
+    d_query: &mut [f32],
+    d_projected: &mut [f32],
+    d_support: &mut [f32],
+    d_w1: &mut [f32],
+    d_b1: &mut [f32],
+) -> bool {
+    let o = 8 * N;
+    let (h, k) = (p.h, p.k);
+    if p.o != o || h == 0 {
+        return false;
+    }
+    assert_eq!(d_projected.len(), p.n * o);
+    assert_eq!(d_support.len(), p.n * h);
+    assert_eq!(d_w1.len(), h * o);
+    assert_eq!(d_b1.len(), o);
+    let w1 = p.w1.as_ptr();
+    // Per-row scratch: activations [k, h] (zero where dead or the slot is empty) and the kernel
+    // output gradients [k, o].
+    let mut acts = vec![0.0f32; k * h];
+    let mut deriv = vec![0.0f32; h];
+    let mut live = vec![0u32; h + 1];
+    let mut dgs = vec![0.0f32; k * o];
+    let mut d_b1_acc = [_mm256_setzero_ps(); N];
+    for (r, d_a_i) in d_query.chunks_exact_mut(h).enumerate() {
+        let i = first + r;
+        let go = unsafe { load::<N>(grad_out.as_ptr().add(i * o)) };
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        for s in 0..k {
+            let ahead = [p.support_terms.as_ptr(), p.projected.as_ptr(), d_support.as_ptr(), d_projected.as_ptr()];
+            prefetch_slot(p, i * k + s, &ahead, &[h, o, h, o]);
+            let act = &mut acts[s * h..(s + 1) * h];
+            let dg_row = &mut dgs[s * o..(s + 1) * o];
+            let w = p.weight(i, s);
+            if w == 0.0 {
+                act.fill(0.0);
+                dg_row.fill(0.0);
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let b_j = &p.support_terms[j * h..(j + 1) * h];
+            let count = activations(p, a_i, b_j, act, Some(&mut deriv), &mut live);
+            let live = &live[..count];
+            let g = unsafe { kernel_row::<N>(p, act, live) };
+            // dP_j += w go ⊙ g;  dg = w go ⊙ P_j.
+            let wv = _mm256_set1_ps(w);
+            let d_p_j = unsafe { d_projected.as_mut_ptr().add(j * o) };
+            let mut d_p = unsafe { load::<N>(d_p_j) };
+            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
+            let mut dg = [_mm256_setzero_ps(); N];
+            for l in 0..N {
+                let wg = _mm256_mul_ps(wv, go[l]);
+                d_p[l] = _mm256_fmadd_ps(wg, g[l], d_p[l]);
+                dg[l] = _mm256_mul_ps(wg, p_j[l]);
+                d_b1_acc[l] = _mm256_add_ps(d_b1_acc[l], dg[l]);
+            }
+            unsafe { store(d_p_j, &d_p) };
+            unsafe { store(dg_row.as_mut_ptr(), &dg) };
+            // d pre-activation = (W1 dg)[t] * act'(t), needed only where act' != 0 (for ReLU,
+            // exactly the live units; tanh's units are all live).
+            let d_b_j = &mut d_support[j * h..(j + 1) * h];
+            for &t in live {
+                let t = t as usize;
+                let row = unsafe { w1.add(t * o) };
+                let mut dot = _mm256_mul_ps(unsafe { _mm256_loadu_ps(row) }, dg[0]);
+                for l in 1..N {
+                    dot = _mm256_fmadd_ps(unsafe { _mm256_loadu_ps(row.add(8 * l)) }, dg[l], dot);
+                }
+                let d = unsafe { hsum(dot) } * deriv[t];
+                d_a_i[t] += d;
+                d_b_j[t] -= d;
+            }
+        }
+        // dW1 += acts^T dgs over this row, two W1 rows at a time (empty slots hold zeros).
+        let mut t = 0;
+        while t + 1 < h {
+            let mut r0 = [_mm256_setzero_ps(); N];
+            let mut r1 = [_mm256_setzero_ps(); N];
+            for s in 0..k {
+                let dg = unsafe { load::<N>(dgs.as_ptr().add(s * o)) };
+                let (a0, a1) = (_mm256_set1_ps(acts[s * h + t]), _mm256_set1_ps(acts[s * h + t + 1]));
+                for l in 0..N {
+                    r0[l] = _mm256_fmadd_ps(a0, dg[l], r0[l]);
+                    r1[l] = _mm256_fmadd_ps(a1, dg[l], r1[l]);
+                }
+            }
+            unsafe { add_row(d_w1.as_mut_ptr().add(t * o), &r0) };
+            unsafe { add_row(d_w1.as_mut_ptr().add((t + 1) * o), &r1) };
+            t += 2;
+        }
+        if t < h {
+            let mut r0 = [_mm256_setzero_ps(); N];
+            for s in 0..k {
+                unsafe { fma_row(&mut r0, _mm256_set1_ps(acts[s * h + t]), dgs.as_ptr().add(s * o)) };
+            }
+            unsafe { add_row(d_w1.as_mut_ptr().add(t * o), &r0) };
+        }
+    }
+    unsafe { add_row(d_b1.as_mut_ptr(), &d_b1_acc) };
+    true
+}
+
+/// `row += v`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn add_row<const N: usize>(row: *mut f32, v: &[__m256; N]) {
+    let mut cur = unsafe { load::<N>(row) };
+    for l in 0..N {
+        cur[l] = _mm256_add_ps(cur[l], v[l]);
+    }
+    unsafe { store(row, &cur) };
+}
