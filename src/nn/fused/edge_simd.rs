@@ -81,9 +81,29 @@ unsafe fn hsum(v: __m256) -> f32 {
     _mm_cvtss_f32(s)
 }
 
-/// Activations of one slot into `act` `[h]`; the indices of the non-zero ones into `live`,
-/// returning their count. With `deriv`, also the activation's derivative.
-#[inline(always)]
+/// For every 8-bit mask, the lane indices of its set bits, packed to the front.
+static LEFT_PACK: [[u32; 8]; 256] = {
+    let mut table = [[0u32; 8]; 256];
+    let mut mask = 0;
+    while mask < 256 {
+        let (mut lane, mut count) = (0, 0);
+        while lane < 8 {
+            if mask & (1 << lane) != 0 {
+                table[mask][count] = lane as u32;
+                count += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// Activations of one slot into `act` `[h]`; the indices of the non-zero ones into `live`
+/// (which has room for `h + 8`), returning their count. With `deriv`, also the activation's
+/// derivative.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
 fn activations(
     p: &EdgeProblem,
     a_i: &[f32],
@@ -93,47 +113,88 @@ fn activations(
     live: &mut [u32],
 ) -> usize {
     let h = p.h;
-    match deriv {
-        None => {
-            for t in 0..h {
-                act[t] = activate(p.activation, a_i[t] - b_j[t]);
+    let (a_i, b_j, act) = (&a_i[..h], &b_j[..h], &mut act[..h]);
+    let vectors = h / 8;
+    let relu = p.activation == EdgeActivation::Relu;
+    if relu {
+        let zero = _mm256_setzero_ps();
+        for v in 0..vectors {
+            // SAFETY: lanes 8v..8v + 8 lie within the h-long slices.
+            unsafe {
+                let x = _mm256_sub_ps(_mm256_loadu_ps(a_i.as_ptr().add(8 * v)), _mm256_loadu_ps(b_j.as_ptr().add(8 * v)));
+                _mm256_storeu_ps(act.as_mut_ptr().add(8 * v), _mm256_max_ps(x, zero));
             }
         }
-        Some(deriv) => {
+        for t in 8 * vectors..h {
+            act[t] = (a_i[t] - b_j[t]).max(0.0);
+        }
+        if let Some(deriv) = deriv {
             for t in 0..h {
-                let x = a_i[t] - b_j[t];
-                match p.activation {
-                    EdgeActivation::Relu => {
-                        act[t] = x.max(0.0);
-                        deriv[t] = if x > 0.0 { 1.0 } else { 0.0 };
-                    }
-                    EdgeActivation::Tanh => {
-                        let y = x.tanh();
-                        act[t] = y;
-                        deriv[t] = 1.0 - y * y;
-                    }
+                deriv[t] = if act[t] > 0.0 { 1.0 } else { 0.0 };
+            }
+        }
+    } else {
+        match deriv {
+            None => {
+                for t in 0..h {
+                    act[t] = activate(p.activation, a_i[t] - b_j[t]);
+                }
+            }
+            Some(deriv) => {
+                for t in 0..h {
+                    let y = activate(p.activation, a_i[t] - b_j[t]);
+                    act[t] = y;
+                    deriv[t] = 1.0 - y * y;
                 }
             }
         }
     }
+    // Left-pack the indices of the non-zero activations, 8 at a time.
+    assert!(live.len() >= h + 8, "live buffer too short");
+    let zero = _mm256_setzero_ps();
     let mut count = 0;
-    for t in 0..h {
+    for v in 0..vectors {
+        // SAFETY: act has h >= 8v + 8 values; live has room for count + 8 <= h + 8 values.
+        unsafe {
+            let x = _mm256_loadu_ps(act.as_ptr().add(8 * v));
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_OQ>(x, zero)) as usize;
+            let perm = _mm256_loadu_si256(LEFT_PACK[mask].as_ptr() as *const __m256i);
+            let lanes = _mm256_add_epi32(_mm256_set1_epi32(8 * v as i32), perm);
+            _mm256_storeu_si256(live.as_mut_ptr().add(count) as *mut __m256i, lanes);
+            count += mask.count_ones() as usize;
+        }
+    }
+    for t in 8 * vectors..h {
         live[count] = t as u32;
         count += (act[t] != 0.0) as usize;
     }
     count
 }
 
-/// `g = b1 + sum_{t live} act[t] W1[t, :]`.
+/// `g = b1 + sum_{t live} act[t] W1[t, :]`, over two sets of accumulators so that the FMAs of
+/// consecutive units do not wait on each other.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn kernel_row<const N: usize>(p: &EdgeProblem, act: &[f32], live: &[u32]) -> [__m256; N] {
     let o = 8 * N;
     let mut g = unsafe { load::<N>(p.b1.as_ptr()) };
-    let w1 = p.w1.as_ptr();
-    for &t in live {
-        let t = t as usize;
+    let mut g2 = [_mm256_setzero_ps(); N];
+    let (w1, act_ptr) = (p.w1.as_ptr(), act.as_ptr());
+    let pairs = live.len() / 2;
+    for q in 0..pairs {
+        // SAFETY: live indices are < h, the length of act and the row count of W1.
+        unsafe {
+            let (t0, t1) = (*live.get_unchecked(2 * q) as usize, *live.get_unchecked(2 * q + 1) as usize);
+            fma_row(&mut g, _mm256_broadcast_ss(&*act_ptr.add(t0)), w1.add(t0 * o));
+            fma_row(&mut g2, _mm256_broadcast_ss(&*act_ptr.add(t1)), w1.add(t1 * o));
+        }
+    }
+    if live.len() % 2 == 1 {
+        let t = live[live.len() - 1] as usize;
         unsafe { fma_row(&mut g, _mm256_set1_ps(act[t]), w1.add(t * o)) };
+    }
+    for l in 0..N {
+        g[l] = _mm256_add_ps(g[l], g2[l]);
     }
     g
 }
@@ -150,7 +211,7 @@ pub(super) unsafe fn forward<const N: usize>(p: &EdgeProblem, first: usize, out:
     }
     let (h, k) = (p.h, p.k);
     let mut act = vec![0.0f32; h];
-    let mut live = vec![0u32; h + 1];
+    let mut live = vec![0u32; h + 8];
     for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
         let i = first + r;
         let mut acc = [_mm256_setzero_ps(); N];
@@ -206,7 +267,7 @@ pub(super) unsafe fn backward<const N: usize>(
     // output gradients [k, o].
     let mut acts = vec![0.0f32; k * h];
     let mut deriv = vec![0.0f32; h];
-    let mut live = vec![0u32; h + 1];
+    let mut live = vec![0u32; h + 8];
     let mut dgs = vec![0.0f32; k * o];
     let mut d_b1_acc = [_mm256_setzero_ps(); N];
     for (r, d_a_i) in d_query.chunks_exact_mut(h).enumerate() {
