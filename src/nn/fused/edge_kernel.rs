@@ -172,6 +172,21 @@ fn add_into(total: &mut [f32], part: &[f32]) {
 
 fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
+    if super::edge_simd::available_avx512() && std::env::var_os("PCCN_NO_AVX512").is_none() {
+        // SAFETY: the CPU has AVX-512F, AVX2 and FMA.
+        let done = unsafe {
+            match p.o {
+                16 => super::edge_simd::forward_avx512::<1>(p, first, out),
+                32 => super::edge_simd::forward_avx512::<2>(p, first, out),
+                64 => super::edge_simd::forward_avx512::<4>(p, first, out),
+                _ => false,
+            }
+        };
+        if done {
+            return;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
     if super::edge_simd::available() {
         // SAFETY: `available` checked that the CPU has AVX2 and FMA.
         let done = unsafe {

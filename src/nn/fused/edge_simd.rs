@@ -358,3 +358,74 @@ unsafe fn add_row<const N: usize>(row: *mut f32, v: &[__m256; N]) {
     }
     unsafe { store(row, &cur) };
 }
+
+/// Whether this CPU can run [`forward_avx512`].
+pub(super) fn available_avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && available()
+}
+
+/// The forward pass with 16-lane vectors, for `o = 16 * N`; returns false (doing nothing)
+/// otherwise. Same loop as [`forward`], half the instructions per kernel row.
+///
+/// # Safety
+/// The CPU must support AVX-512F ([`available_avx512`]); `p` must have passed `check`.
+#[target_feature(enable = "avx512f,avx2,fma")]
+pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
+    let o = 16 * N;
+    if p.o != o {
+        return false;
+    }
+    let (h, k) = (p.h, p.k);
+    let mut act = vec![0.0f32; h];
+    let mut live = vec![0u32; h + 8];
+    let (w1, b1) = (p.w1.as_ptr(), p.b1.as_ptr());
+    for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
+        let i = first + r;
+        let mut acc = [_mm512_setzero_ps(); N];
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        for s in 0..k {
+            prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
+            let w = p.weight(i, s);
+            if w == 0.0 {
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let count = activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live);
+            // SAFETY: live indices are < h; W1 has h rows of o floats; b1 and P_j have o floats.
+            unsafe {
+                let mut g = [_mm512_setzero_ps(); N];
+                let mut g2 = [_mm512_setzero_ps(); N];
+                for l in 0..N {
+                    g[l] = _mm512_loadu_ps(b1.add(16 * l));
+                }
+                let live = &live[..count];
+                for q in 0..count / 2 {
+                    let (t0, t1) = (*live.get_unchecked(2 * q) as usize, *live.get_unchecked(2 * q + 1) as usize);
+                    let (a0, a1) = (_mm512_set1_ps(*act.get_unchecked(t0)), _mm512_set1_ps(*act.get_unchecked(t1)));
+                    for l in 0..N {
+                        g[l] = _mm512_fmadd_ps(a0, _mm512_loadu_ps(w1.add(t0 * o + 16 * l)), g[l]);
+                        g2[l] = _mm512_fmadd_ps(a1, _mm512_loadu_ps(w1.add(t1 * o + 16 * l)), g2[l]);
+                    }
+                }
+                if count % 2 == 1 {
+                    let t = live[count - 1] as usize;
+                    let a = _mm512_set1_ps(act[t]);
+                    for l in 0..N {
+                        g[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), g[l]);
+                    }
+                }
+                let wv = _mm512_set1_ps(w);
+                let p_j = p.projected.as_ptr().add(j * o);
+                for l in 0..N {
+                    let gl = _mm512_add_ps(g[l], g2[l]);
+                    acc[l] = _mm512_fmadd_ps(_mm512_mul_ps(wv, gl), _mm512_loadu_ps(p_j.add(16 * l)), acc[l]);
+                }
+            }
+        }
+        for l in 0..N {
+            // SAFETY: the row holds o = 16 N floats.
+            unsafe { _mm512_storeu_ps(out_row.as_mut_ptr().add(16 * l), acc[l]) };
+        }
+    }
+    true
+}
