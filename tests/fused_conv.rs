@@ -4,7 +4,8 @@
 
 mod common;
 
-use burn::tensor::{Device, Tensor};
+use burn::module::Param;
+use burn::tensor::{Device, Tensor, TensorData};
 use common::{assert_close, host, tensor2};
 use pccn::DeviceChoice;
 use pccn::geometry::{CloudBatch, NeighborWindow, search_neighbors};
@@ -47,6 +48,33 @@ fn case(device: &Device, n: usize, m: usize, f: usize, o: usize, window: Neighbo
     }
 }
 
+/// The layer of `config` with every parameter drawn from a fixed seed (not from the device's
+/// generator, which tests running at the same time share).
+fn seeded_layer(config: ContinuousConvConfig, device: &Device, seed: u64) -> ContinuousConv {
+    let mut rng = SplitMix64::new(seed);
+    let mut layer = config.init(device);
+    let mut fill2 = |p: &mut Param<Tensor<2>>, rng: &mut SplitMix64| {
+        let [a, b] = p.dims();
+        let scale = 1.0 / (a as f32).sqrt();
+        *p = Param::from_tensor(Tensor::from_data(TensorData::new(rng.uniform_vec(a * b, -scale, scale), [a, b]), device));
+    };
+    if let Some(w) = layer.weight.as_mut() {
+        fill2(&mut w.weight, &mut rng);
+    }
+    for l in layer.kernel.layers.iter_mut() {
+        fill2(&mut l.weight, &mut rng);
+        if let Some(b) = l.bias.as_mut() {
+            let [o] = b.dims();
+            *b = Param::from_tensor(Tensor::from_data(TensorData::new(rng.uniform_vec(o, -0.5, 0.5), [o]), device));
+        }
+    }
+    if let Some(b) = layer.bias.as_mut() {
+        let [o] = b.dims();
+        *b = Param::from_tensor(Tensor::from_data(TensorData::new(rng.uniform_vec(o, -0.5, 0.5), [o]), device));
+    }
+    layer
+}
+
 /// Output and gradients of `L = sum(output * probe)`, in a fixed order with names.
 fn evaluate(layer: &ContinuousConv, c: &Case, device: &Device, fused: bool) -> Vec<(String, Vec<f32>)> {
     let features = tensor2(c.features.clone(), c.n, c.f, device).require_grad();
@@ -82,11 +110,11 @@ fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: Ne
     let (n, m, f, o) = (3000, 2800, 6, 32);
     let c = case(&device, n, m, f, o, window);
     assert!(c.neighbors.dims()[0] * c.neighbors.dims()[1] > 1 << 16, "the test needs more than 2^16 entries");
-    let layer = ContinuousConvConfig::new(f, o)
+    let config = ContinuousConvConfig::new(f, o)
         .with_kernel_hidden(vec![16])
         .with_kernel_activation(activation)
-        .with_normalize(normalize)
-        .init(&device);
+        .with_normalize(normalize);
+    let layer = seeded_layer(config, &device, 17);
     assert!(layer.fuses_on(&device));
     let reference = evaluate(&layer, &c, &device, false);
     let fused = evaluate(&layer, &c, &device, true);
@@ -143,3 +171,25 @@ fn unsupported_layers_fall_back_to_the_reference() {
     let got = host(layer.forward_fused(features, support, queries, &c.neighbors));
     assert_eq!(want, got);
 }
+
+#[test]
+fn fused_gradients_are_deterministic() {
+    let window = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
+    for choice in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+        let device = choice.autodiff_device();
+        device.seed(3);
+        let c = case(&device, 3000, 2800, 6, 32, window);
+        let layer = ContinuousConvConfig::new(6, 32)
+            .with_kernel_hidden(vec![16])
+            .with_kernel_activation(KernelActivation::Tanh)
+            .init(&device);
+        let first = evaluate(&layer, &c, &device, true);
+        for _ in 0..4 {
+            let again = evaluate(&layer, &c, &device, true);
+            for ((name, a), (_, b)) in first.iter().zip(&again) {
+                assert_eq!(a, b, "{choice} fused {name} changed between runs");
+            }
+        }
+    }
+}
+
