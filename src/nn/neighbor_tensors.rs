@@ -1,6 +1,7 @@
 //! Neighbour lists moved onto a device, in the form the layer consumes.
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
+use rayon::prelude::*;
 
 use crate::geometry::Neighborhood;
 
@@ -22,12 +23,13 @@ impl NeighborTensors {
     /// Uploads `neighborhood` to `device`.
     pub fn new(neighborhood: &Neighborhood, device: &Device) -> Self {
         let [m, k] = [neighborhood.queries, neighborhood.k];
-        let indices: Vec<i64> = neighborhood.indices.iter().map(|&i| i as i64).collect();
+        // Converted in parallel: a lidar frame has millions of slots.
+        let indices: Vec<i64> = neighborhood.indices.par_iter().map(|&i| i as i64).collect();
         let indices = Tensor::<2, Int>::from_data(TensorData::new(indices, [m, k]), device);
-        let counts: Vec<f32> = (0..m).map(|i| neighborhood.valid_count(i).max(1) as f32).collect();
-        let inverse_count: Vec<f32> = counts.iter().map(|c| 1.0 / c).collect();
+        let inverse_count: Vec<f32> =
+            (0..m).into_par_iter().map(|i| 1.0 / neighborhood.valid_count(i).max(1) as f32).collect();
         let inverse_count = Tensor::<2>::from_data(TensorData::new(inverse_count, [m, 1]), device);
-        let mask = (!neighborhood.valid.iter().all(|v| *v)).then(|| {
+        let mask = (!neighborhood.valid.par_iter().all(|v| *v)).then(|| {
             let mask: Vec<f32> = neighborhood.valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
             Tensor::<2>::from_data(TensorData::new(mask, [m, k]), device)
         });
