@@ -102,9 +102,11 @@ static LEFT_PACK: [[u32; 8]; 256] = {
 /// Activations of one slot into `act` `[h]`; the indices of the non-zero ones into `live`
 /// (which has room for `h + 8`), returning their count. With `deriv`, also the activation's
 /// derivative.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn activations(
+///
+/// # Safety
+/// Only called from functions compiled with AVX2 (it is inlined into them).
+#[inline(always)]
+unsafe fn activations(
     p: &EdgeProblem,
     a_i: &[f32],
     b_j: &[f32],
@@ -114,10 +116,11 @@ fn activations(
 ) -> usize {
     let h = p.h;
     let (a_i, b_j, act) = (&a_i[..h], &b_j[..h], &mut act[..h]);
+    // SAFETY (the intrinsics below): the callers run with AVX2 enabled.
     let vectors = h / 8;
     let relu = p.activation == EdgeActivation::Relu;
     if relu {
-        let zero = _mm256_setzero_ps();
+        let zero = unsafe { _mm256_setzero_ps() };
         for v in 0..vectors {
             // SAFETY: lanes 8v..8v + 8 lie within the h-long slices.
             unsafe {
@@ -151,7 +154,7 @@ fn activations(
     }
     // Left-pack the indices of the non-zero activations, 8 at a time.
     assert!(live.len() >= h + 8, "live buffer too short");
-    let zero = _mm256_setzero_ps();
+    let zero = unsafe { _mm256_setzero_ps() };
     let mut count = 0;
     for v in 0..vectors {
         // SAFETY: act has h >= 8v + 8 values; live has room for count + 8 <= h + 8 values.
@@ -171,32 +174,33 @@ fn activations(
     count
 }
 
-/// `g = b1 + sum_{t live} act[t] W1[t, :]`, over two sets of accumulators so that the FMAs of
-/// consecutive units do not wait on each other.
+/// `g = b1 + sum_{t live} act[t] W1[t, :]`, over four sets of accumulators so that the FMAs
+/// of consecutive units do not wait on each other.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn kernel_row<const N: usize>(p: &EdgeProblem, act: &[f32], live: &[u32]) -> [__m256; N] {
     let o = 8 * N;
-    let mut g = unsafe { load::<N>(p.b1.as_ptr()) };
-    let mut g2 = [_mm256_setzero_ps(); N];
+    let mut g = [unsafe { load::<N>(p.b1.as_ptr()) }, [_mm256_setzero_ps(); N], [_mm256_setzero_ps(); N], [_mm256_setzero_ps(); N]];
     let (w1, act_ptr) = (p.w1.as_ptr(), act.as_ptr());
-    let pairs = live.len() / 2;
-    for q in 0..pairs {
-        // SAFETY: live indices are < h, the length of act and the row count of W1.
-        unsafe {
-            let (t0, t1) = (*live.get_unchecked(2 * q) as usize, *live.get_unchecked(2 * q + 1) as usize);
-            fma_row(&mut g, _mm256_broadcast_ss(&*act_ptr.add(t0)), w1.add(t0 * o));
-            fma_row(&mut g2, _mm256_broadcast_ss(&*act_ptr.add(t1)), w1.add(t1 * o));
+    let quads = live.len() / 4;
+    for q in 0..quads {
+        for (u, acc) in g.iter_mut().enumerate() {
+            // SAFETY: live indices are < h, the length of act and the row count of W1.
+            unsafe {
+                let t = *live.get_unchecked(4 * q + u) as usize;
+                fma_row(acc, _mm256_broadcast_ss(&*act_ptr.add(t)), w1.add(t * o));
+            }
         }
     }
-    if live.len() % 2 == 1 {
-        let t = live[live.len() - 1] as usize;
-        unsafe { fma_row(&mut g, _mm256_set1_ps(act[t]), w1.add(t * o)) };
+    for &t in &live[4 * quads..] {
+        let t = t as usize;
+        unsafe { fma_row(&mut g[0], _mm256_set1_ps(act[t]), w1.add(t * o)) };
     }
+    let mut out = g[0];
     for l in 0..N {
-        g[l] = _mm256_add_ps(g[l], g2[l]);
+        out[l] = _mm256_add_ps(_mm256_add_ps(g[0][l], g[1][l]), _mm256_add_ps(g[2][l], g[3][l]));
     }
-    g
+    out
 }
 
 /// Forward over rows `first..`; returns false (doing nothing) when `o != 8 * N`.
@@ -223,7 +227,7 @@ pub(super) unsafe fn forward<const N: usize>(p: &EdgeProblem, first: usize, out:
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
-            let count = activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live);
+            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
             let g = unsafe { kernel_row::<N>(p, &act, &live[..count]) };
             let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
             let wv = _mm256_set1_ps(w);
@@ -287,7 +291,7 @@ pub(super) unsafe fn backward<const N: usize>(
             }
             let j = p.indices[i * k + s] as usize;
             let b_j = &p.support_terms[j * h..(j + 1) * h];
-            let count = activations(p, a_i, b_j, act, Some(&mut deriv), &mut live);
+            let count = unsafe { activations(p, a_i, b_j, act, Some(&mut deriv), &mut live) };
             let live = &live[..count];
             let g = unsafe { kernel_row::<N>(p, act, live) };
             // dP_j += w go ⊙ g;  dg = w go ⊙ P_j.
@@ -390,34 +394,35 @@ pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usiz
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
-            let count = activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live);
+            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
             // SAFETY: live indices are < h; W1 has h rows of o floats; b1 and P_j have o floats.
             unsafe {
-                let mut g = [_mm512_setzero_ps(); N];
-                let mut g2 = [_mm512_setzero_ps(); N];
+                let mut g = [[_mm512_setzero_ps(); N]; 4];
                 for l in 0..N {
-                    g[l] = _mm512_loadu_ps(b1.add(16 * l));
+                    g[0][l] = _mm512_loadu_ps(b1.add(16 * l));
                 }
                 let live = &live[..count];
-                for q in 0..count / 2 {
-                    let (t0, t1) = (*live.get_unchecked(2 * q) as usize, *live.get_unchecked(2 * q + 1) as usize);
-                    let (a0, a1) = (_mm512_set1_ps(*act.get_unchecked(t0)), _mm512_set1_ps(*act.get_unchecked(t1)));
-                    for l in 0..N {
-                        g[l] = _mm512_fmadd_ps(a0, _mm512_loadu_ps(w1.add(t0 * o + 16 * l)), g[l]);
-                        g2[l] = _mm512_fmadd_ps(a1, _mm512_loadu_ps(w1.add(t1 * o + 16 * l)), g2[l]);
+                let quads = count / 4;
+                for q in 0..quads {
+                    for (u, acc) in g.iter_mut().enumerate() {
+                        let t = *live.get_unchecked(4 * q + u) as usize;
+                        let a = _mm512_set1_ps(*act.get_unchecked(t));
+                        for l in 0..N {
+                            acc[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), acc[l]);
+                        }
                     }
                 }
-                if count % 2 == 1 {
-                    let t = live[count - 1] as usize;
+                for &t in &live[4 * quads..] {
+                    let t = t as usize;
                     let a = _mm512_set1_ps(act[t]);
                     for l in 0..N {
-                        g[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), g[l]);
+                        g[0][l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), g[0][l]);
                     }
                 }
                 let wv = _mm512_set1_ps(w);
                 let p_j = p.projected.as_ptr().add(j * o);
                 for l in 0..N {
-                    let gl = _mm512_add_ps(g[l], g2[l]);
+                    let gl = _mm512_add_ps(_mm512_add_ps(g[0][l], g[1][l]), _mm512_add_ps(g[2][l], g[3][l]));
                     acc[l] = _mm512_fmadd_ps(_mm512_mul_ps(wv, gl), _mm512_loadu_ps(p_j.add(16 * l)), acc[l]);
                 }
             }
