@@ -12,7 +12,7 @@ use super::conv_path::ConvPath;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2, to_vec};
 use crate::device::DeviceChoice;
 use crate::error::Result;
-use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex};
+use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex, permute_rows, spatial_order};
 use crate::io::read_velodyne_bin;
 use crate::nn::NeighborTensors;
 
@@ -35,6 +35,8 @@ pub struct InferBench {
     pub fold: bool,
     /// Fused kernel or reference.
     pub path: ConvPath,
+    /// Sort the scan into Morton order first (timed with the neighbour search).
+    pub reorder: bool,
     /// Seed of the weights.
     pub seed: u64,
     /// Where to run.
@@ -45,11 +47,13 @@ pub struct InferBench {
 pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
     let scan = read_velodyne_bin(&opts.frame)?;
     let n = scan.len() / 4;
-    let xyz: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let device = opts.device.device();
     device.seed(opts.seed);
 
     let t = Instant::now();
+    // The network's outputs come out in this order; `order[new] = old` maps them back.
+    let scan = if opts.reorder { permute_rows(&scan, 4, &spatial_order(&scan, 4)) } else { scan };
+    let xyz: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let cloud = CloudBatch::single(xyz.clone(), 3);
     let index = SupportIndex::build(&cloud)?;
     let found = index.query(&cloud, NeighborWindow::Knn { k: opts.neighbors })?;
@@ -83,6 +87,7 @@ pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
         "channels": opts.channels,
         "layers": opts.layers,
         "folded_batch_norm": opts.fold,
+        "morton_order": opts.reorder,
         "threads": rayon::current_num_threads(),
         "knn_ms": round2(knn_ms),
         "forward_ms": round2(forward_ms),

@@ -90,6 +90,9 @@ enum Command {
         /// Keep the batch norms instead of folding them into the convolutions.
         #[arg(long)]
         no_fold: bool,
+        /// Keep the scan's own point order instead of sorting it into Morton order first.
+        #[arg(long)]
+        no_reorder: bool,
         /// The fused kernel or the plain-tensor-op reference.
         #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
         path: ConvPath,
@@ -143,10 +146,12 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
                 "--points, --neighbors, --channels and --kernel-hidden must be at least 1");
             run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump })?
         }
-        Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, path, seed, device } => {
+        Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, no_reorder, path, seed, device } => {
             anyhow::ensure!(neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
                 "--neighbors, --channels, --layers and --kernel-hidden must be at least 1");
-            run_infer_bench(&InferBench { frame, neighbors, channels, layers, kernel_hidden, reps, fold: !no_fold, path, seed, device })?
+            run_infer_bench(&InferBench {
+                frame, neighbors, channels, layers, kernel_hidden, reps, fold: !no_fold, reorder: !no_reorder, path, seed, device,
+            })?
         }
         Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device } => {
             anyhow::ensure!(points > 0 && neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,

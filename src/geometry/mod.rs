@@ -5,9 +5,11 @@ mod cloud_batch;
 mod neighbor_error;
 mod neighbor_search;
 mod neighborhood;
+mod spatial_order;
 
 pub use brute_force::brute_force_neighbors;
 pub use cloud_batch::CloudBatch;
 pub use neighbor_error::{NeighborError, PointRole};
 pub use neighbor_search::{SupportIndex, search_neighbors};
 pub use neighborhood::{NeighborWindow, Neighborhood};
+pub use spatial_order::{permute_rows, spatial_order};

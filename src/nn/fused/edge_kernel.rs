@@ -449,3 +449,37 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    /// `cargo test --lib edge_kernel_timing -- --ignored --nocapture`: nanoseconds per edge of
+    /// the forward and backward kernels, support rows in cache (small `n`) or not.
+    #[test]
+    #[ignore]
+    fn edge_kernel_timing() {
+        for &n in &[1000usize, 124_668] {
+            let (m, k, h, o) = (20_000, 50, 32, 32);
+            let val = |len: usize, seed: u64| -> Vec<f32> {
+                let mut rng = crate::rng::SplitMix64::new(seed);
+                rng.uniform_vec(len, -1.0, 1.0)
+            };
+            let (qa, sb, pp, w1, b1) = (val(m * h, 1), val(n * h, 2), val(n * o, 3), val(h * o, 4), val(o, 5));
+            let mut rng = crate::rng::SplitMix64::new(9);
+            let indices: Vec<u32> = (0..m * k).map(|_| rng.below(n) as u32).collect();
+            let weights = vec![1.0f32; m];
+            let p = EdgeProblem {
+                query_terms: &qa, support_terms: &sb, projected: &pp, w1: &w1, b1: &b1, indices: &indices,
+                weights: &weights, row_weights: true, activation: EdgeActivation::Relu, m, n, k, h, o,
+            };
+            let t = std::time::Instant::now();
+            let out = edge_forward(&p);
+            let fwd = t.elapsed().as_secs_f64() * 1e9 / (m * k) as f64;
+            let t = std::time::Instant::now();
+            let g = edge_backward(&p, &out);
+            let bwd = t.elapsed().as_secs_f64() * 1e9 / (m * k) as f64;
+            eprintln!("n = {n}: forward {fwd:.1} ns/edge, backward {bwd:.1} ns/edge ({} threads) {}", rayon::current_num_threads(), g.b1[0]);
+        }
+    }
+}

@@ -381,8 +381,11 @@ pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usiz
     }
     let (h, k) = (p.h, p.k);
     let mut act = vec![0.0f32; h];
-    let mut live = vec![0u32; h + 8];
+    let mut live: Vec<u32> = (0..h as u32 + 8).collect();
     let (w1, b1) = (p.w1.as_ptr(), p.b1.as_ptr());
+    // ReLU with h a multiple of 16: every unit, no compaction (measured faster with 16-lane
+    // vectors: the left-pack costs more than the zero units it skips).
+    let dense = p.activation == EdgeActivation::Relu && h % 16 == 0;
     for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
         let i = first + r;
         let mut acc = [_mm512_setzero_ps(); N];
@@ -394,7 +397,12 @@ pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usiz
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
-            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
+            let count = if dense {
+                unsafe { dense_activations(a_i, &p.support_terms[j * h..(j + 1) * h], &mut act) };
+                h
+            } else {
+                unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) }
+            };
             // SAFETY: live indices are < h; W1 has h rows of o floats; b1 and P_j have o floats.
             unsafe {
                 let mut g = [[_mm512_setzero_ps(); N]; 4];
@@ -433,4 +441,16 @@ pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usiz
         }
     }
     true
+}
+
+/// ReLU activations without compaction, 16 lanes at a time (`h` a multiple of 16).
+#[inline(always)]
+unsafe fn dense_activations(a_i: &[f32], b_j: &[f32], act: &mut [f32]) {
+    let h = act.len();
+    for v in 0..h / 16 {
+        unsafe {
+            let x = _mm512_sub_ps(_mm512_loadu_ps(a_i.as_ptr().add(16 * v)), _mm512_loadu_ps(b_j.as_ptr().add(16 * v)));
+            _mm512_storeu_ps(act.as_mut_ptr().add(16 * v), _mm512_max_ps(x, _mm512_setzero_ps()));
+        }
+    }
 }
