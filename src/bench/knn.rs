@@ -8,7 +8,7 @@ use serde_json::json;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2};
 use crate::device::DeviceChoice;
 use crate::error::Result;
-use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex};
+use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex, permute_rows, spatial_order};
 use crate::io::{read_velodyne_bin, write_npy_i64};
 use crate::nn::NeighborTensors;
 
@@ -25,6 +25,8 @@ pub struct KnnBench {
     pub device: DeviceChoice,
     /// Write the `[n, k]` neighbour indices here as `neighbors.npy`.
     pub dump: Option<PathBuf>,
+    /// Sort the points into Morton order first (timed as part of the build).
+    pub reorder: bool,
 }
 
 /// Builds the tree over every point of the scan and queries every point's `k` nearest.
@@ -39,9 +41,16 @@ pub fn run_knn_bench(opts: &KnnBench) -> Result<serde_json::Value> {
     let mut last = None;
     for rep in 0..=opts.reps {
         let t0 = Instant::now();
-        let index = SupportIndex::build(&cloud)?;
+        let sorted;
+        let cloud = if opts.reorder {
+            sorted = CloudBatch::single(permute_rows(&cloud.coords, 3, &spatial_order(&cloud.coords, 3)), 3);
+            &sorted
+        } else {
+            &cloud
+        };
+        let index = SupportIndex::build(cloud)?;
         let t1 = Instant::now();
-        let neighborhood = index.query(&cloud, window)?;
+        let neighborhood = index.query(cloud, window)?;
         let t2 = Instant::now();
         let tensors = NeighborTensors::new(&neighborhood, &device);
         let _ = tensors.indices.clone().into_data();
@@ -66,6 +75,7 @@ pub fn run_knn_bench(opts: &KnnBench) -> Result<serde_json::Value> {
         "input": opts.input.display().to_string(),
         "points": cloud.len(),
         "neighbors": opts.k,
+        "morton_order": opts.reorder,
         "threads": rayon::current_num_threads(),
         "build_ms": round2(build_ms),
         "query_ms": round2(query_ms),

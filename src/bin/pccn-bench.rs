@@ -36,6 +36,9 @@ enum Command {
         /// Write the [n, k] neighbour indices as DIR/neighbors.npy.
         #[arg(long, value_name = "DIR")]
         dump: Option<PathBuf>,
+        /// Sort the scan into Morton order before building the tree (timed as part of it).
+        #[arg(long)]
+        reorder: bool,
     },
     /// Forward and backward of one continuous convolution on a random cloud.
     Layer {
@@ -137,9 +140,9 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
     Ok(match cli.command {
-        Command::Knn { input, k, reps, device, dump } => {
+        Command::Knn { input, k, reps, device, dump, reorder } => {
             anyhow::ensure!(k > 0, "--k must be at least 1");
-            run_knn_bench(&KnnBench { input, k, reps, device, dump })?
+            run_knn_bench(&KnnBench { input, k, reps, device, dump, reorder })?
         }
         Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump } => {
             anyhow::ensure!(points > 0 && neighbors > 0 && channels > 0 && kernel_hidden > 0,
