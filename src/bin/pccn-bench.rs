@@ -139,6 +139,13 @@ enum Command {
 }
 
 fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
+    let reps = match &cli.command {
+        Command::Knn { reps, .. }
+        | Command::Layer { reps, .. }
+        | Command::Infer { reps, .. }
+        | Command::TrainStep { reps, .. } => *reps,
+    };
+    anyhow::ensure!(reps > 0, "--reps must be at least 1 (the median of the timed repetitions is reported)");
     Ok(match cli.command {
         Command::Knn { input, k, reps, device, dump, reorder } => {
             anyhow::ensure!(k > 0, "--k must be at least 1");

@@ -7,6 +7,7 @@ use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
 use super::brute_force::brute_force_cloud;
+use super::chunked_knn::chunked_knn;
 use super::cloud_batch::CloudBatch;
 use super::neighbor_error::{NeighborError, PointRole};
 use super::neighborhood::{NeighborWindow, Neighborhood, fill_row, squared_distance};
@@ -141,9 +142,18 @@ impl<const D: usize> CloudIndex for CloudTree<D> {
         indices: &mut [u32],
         valid: &mut [bool],
     ) {
-        let query_start = queries.range(cloud).start;
+        let query_range = queries.range(cloud);
         let k = window.slots();
         let radius2 = window.squared_radius();
+        if radius2.is_none() && self.points.len() > k && D <= 3 {
+            let local: Vec<[f32; D]> = queries.coords[query_range.start * D..query_range.end * D]
+                .chunks_exact(D)
+                .map(|c| c.try_into().expect("chunks of D coordinates"))
+                .collect();
+            chunked_knn(&self.tree, &self.points, self.base, &local, k, indices, valid);
+            return;
+        }
+        let query_start = query_range.start;
         indices
             .par_chunks_mut(k)
             .zip(valid.par_chunks_mut(k))

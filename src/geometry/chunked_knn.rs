@@ -1,0 +1,192 @@
+//! K nearest neighbours for many queries at once: queries in Morton order are taken in small,
+//! compact chunks; one tree query per chunk bounds every member's k-th distance and fetches
+//! every support point that could be among its neighbours; each member then picks its `k`
+//! from that short candidate list with a vectorisable distance loop. Exact: it returns what the
+//! per-query search returns (the `k` smallest by `(squared distance, index)`).
+
+use kiddo::SquaredEuclidean;
+use rayon::prelude::*;
+
+use super::neighborhood::{fill_row, squared_distance};
+use super::spatial_order::spatial_order;
+
+/// Queries per chunk.
+const CHUNK: usize = 32;
+
+/// Members farther than this fraction of the centre's k-th distance from the centre go to a
+/// later group: one outlier would otherwise inflate the whole group's ball.
+const NEAR: f32 = 0.75;
+
+/// Writes the `k` nearest of `points` (local indices + `base`) for every query into its row of
+/// `indices` / `valid` (`[queries.len(), k]`). Requires `points.len() > k`.
+pub(crate) fn chunked_knn<const D: usize, T>(
+    tree: &T,
+    points: &[[f32; D]],
+    base: u32,
+    queries: &[[f32; D]],
+    k: usize,
+    indices: &mut [u32],
+    valid: &mut [bool],
+) where
+    T: TreeQueries<D> + Sync,
+{
+    assert!(points.len() > k && k > 0, "chunked search needs more than k = {k} support points");
+    assert_eq!(indices.len(), queries.len() * k);
+    assert_eq!(valid.len(), queries.len() * k);
+    let flat: Vec<f32> = queries.iter().flatten().copied().collect();
+    let order = spatial_order(&flat, D);
+    let rows = RowWriter { indices: indices.as_mut_ptr(), valid: valid.as_mut_ptr(), k };
+    order.par_chunks(CHUNK).for_each_init(Scratch::default, |scratch, chunk| {
+        search_chunk(tree, points, base, queries, chunk, k, scratch, &rows);
+    });
+}
+
+/// What the chunked search needs from a tree: a k-NN and a ball query, both unsorted, as
+/// local indices.
+pub(crate) trait TreeQueries<const D: usize> {
+    /// The `k` nearest points' indices (any order).
+    fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>);
+    /// Every point with squared distance `<= r2` (any order).
+    fn within(&self, q: &[f32; D], r2: f32, out: &mut Vec<u32>);
+}
+
+impl<const D: usize> TreeQueries<D> for kiddo::ImmutableKdTree<f32, D> {
+    fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>) {
+        let k = std::num::NonZeroUsize::new(k).expect("k > 0");
+        out.clear();
+        out.extend(self.query(q).nearest_n::<SquaredEuclidean<f32>>(k).execute().iter().map(|r| r.item));
+    }
+
+    fn within(&self, q: &[f32; D], r2: f32, out: &mut Vec<u32>) {
+        out.clear();
+        out.extend(self.query(q).within::<SquaredEuclidean<f32>>(r2).execute().iter().map(|r| r.item));
+    }
+}
+
+/// Disjoint row writes from several threads.
+struct RowWriter {
+    indices: *mut u32,
+    valid: *mut bool,
+    k: usize,
+}
+
+// SAFETY: every query (row) belongs to exactly one chunk (`order` is a permutation), so no two
+// threads ever write the same row.
+unsafe impl Sync for RowWriter {}
+
+impl RowWriter {
+    /// # Safety
+    /// `row` must be in bounds and written by one thread only.
+    unsafe fn row(&self, row: usize) -> (&mut [u32], &mut [bool]) {
+        unsafe {
+            (
+                std::slice::from_raw_parts_mut(self.indices.add(row * self.k), self.k),
+                std::slice::from_raw_parts_mut(self.valid.add(row * self.k), self.k),
+            )
+        }
+    }
+}
+
+#[derive(Default)]
+struct Scratch {
+    seed: Vec<u32>,
+    candidates: Vec<u32>,
+    /// Candidate coordinates, axis-major `[D][c]`.
+    coords: Vec<f32>,
+    distances: Vec<f32>,
+    picked: Vec<(f32, u32)>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn search_chunk<const D: usize, T: TreeQueries<D>>(
+    tree: &T,
+    points: &[[f32; D]],
+    base: u32,
+    queries: &[[f32; D]],
+    chunk: &[u32],
+    k: usize,
+    s: &mut Scratch,
+    rows: &RowWriter,
+) {
+    // Groups around successive centres: the first member not yet searched becomes a centre, and
+    // every other open member near it joins its group.
+    let mut open = [true; CHUNK];
+    for first in 0..chunk.len() {
+        if !open[first] {
+            continue;
+        }
+        let centre = queries[chunk[first] as usize];
+        // The centre's k nearest bound every member's k-th distance (the k-th nearest is no
+        // farther than the farthest of any k points).
+        tree.nearest(&centre, k, &mut s.seed);
+        let centre_bound =
+            s.seed.iter().map(|&p| squared_distance(&centre, &points[p as usize])).fold(0.0f32, f32::max);
+        let near2 = NEAR * NEAR * centre_bound;
+        let mut reach = 0.0f32;
+        let mut bounds = [f32::NAN; CHUNK];
+        for member in first..chunk.len() {
+            let qp = &queries[chunk[member] as usize];
+            let to_centre = squared_distance(qp, &centre);
+            if !open[member] || (member != first && to_centre > near2) {
+                continue;
+            }
+            open[member] = false;
+            let bound = s.seed.iter().map(|&p| squared_distance(qp, &points[p as usize])).fold(0.0f32, f32::max);
+            bounds[member] = bound;
+            reach = reach.max(to_centre.sqrt() + bound.sqrt());
+        }
+        // Every point within a member's bound lies within `reach` of the centre; pad for rounding.
+        let r2 = reach * reach * (1.0 + 1e-4) + f32::MIN_POSITIVE;
+        tree.within(&centre, r2, &mut s.candidates);
+        pick_group(points, base, queries, chunk, &bounds, k, s, rows);
+    }
+}
+
+/// Each member with a bound picks its `k` nearest from the group's candidates.
+#[allow(clippy::too_many_arguments)]
+fn pick_group<const D: usize>(
+    points: &[[f32; D]],
+    base: u32,
+    queries: &[[f32; D]],
+    chunk: &[u32],
+    bounds: &[f32; CHUNK],
+    k: usize,
+    s: &mut Scratch,
+    rows: &RowWriter,
+) {
+    let c = s.candidates.len();
+    s.coords.clear();
+    for axis in 0..D {
+        s.coords.extend(s.candidates.iter().map(|&p| points[p as usize][axis]));
+    }
+    s.distances.resize(c, 0.0);
+    for (&q, &bound) in chunk.iter().zip(bounds) {
+        if bound.is_nan() {
+            continue; // another group's member
+        }
+        let qp = &queries[q as usize];
+        // The same sum, axis by axis in order, as `squared_distance`.
+        let d = &mut s.distances[..c];
+        for (axis, &qa) in qp.iter().enumerate() {
+            let xs = &s.coords[axis * c..(axis + 1) * c];
+            if axis == 0 {
+                for (di, &x) in d.iter_mut().zip(xs) {
+                    *di = (qa - x) * (qa - x);
+                }
+            } else {
+                for (di, &x) in d.iter_mut().zip(xs) {
+                    *di += (qa - x) * (qa - x);
+                }
+            }
+        }
+        s.picked.clear();
+        s.picked.extend(d.iter().zip(&s.candidates).filter(|(dist, _)| **dist <= bound).map(|(&dist, &p)| (dist, p + base)));
+        if s.picked.len() > k {
+            s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            s.picked.truncate(k);
+        }
+        // SAFETY: q < queries.len() and this chunk owns row q.
+        let (row_indices, row_valid) = unsafe { rows.row(q as usize) };
+        fill_row(&mut s.picked, base, row_indices, row_valid);
+    }
+}
