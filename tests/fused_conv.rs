@@ -193,3 +193,21 @@ fn fused_gradients_are_deterministic() {
     }
 }
 
+
+#[test]
+fn wgpu_takes_the_reference_path() {
+    // No CubeCL kernel yet: on wgpu `forward_fused` is `forward`.
+    if !common::test_devices().contains(&DeviceChoice::Wgpu) {
+        return;
+    }
+    let device = DeviceChoice::Wgpu.device();
+    let c = case(&device, 200, 150, 3, 8, NeighborWindow::Knn { k: 6 });
+    let layer = ContinuousConvConfig::new(3, 8).init(&device);
+    assert!(!layer.fuses_on(&device));
+    let support = tensor2(c.support.clone(), c.n, D, &device);
+    let queries = tensor2(c.queries.clone(), c.m, D, &device);
+    let features = tensor2(c.features.clone(), c.n, c.f, &device);
+    let want = host(layer.forward(features.clone(), support.clone(), queries.clone(), &c.neighbors));
+    let got = host(layer.forward_fused(features, support, queries, &c.neighbors));
+    assert_eq!(want, got);
+}

@@ -68,3 +68,50 @@ impl ResidualBlock {
         block
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+    use crate::nn::{ContinuousConvConfig, KernelForm, NeighborTensors};
+    use crate::rng::SplitMix64;
+    use burn::module::RunningState;
+    use burn::nn::BatchNormConfig;
+    use burn::tensor::{Device, TensorData};
+
+    fn host(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn both_kernel_forms_fold_to_the_same_outputs() {
+        let device = Device::flex();
+        device.seed(8);
+        let mut rng = SplitMix64::new(6);
+        let (n, f, o) = (120, 3, 5);
+        let coords = rng.uniform_vec(n * 3, 0.0, 2.0);
+        let cloud = CloudBatch::single(coords.clone(), 3);
+        // A radius window: some slots masked, so the 1/|S| normalisation varies by point.
+        let window = NeighborWindow::Radius { radius: 0.5, max_neighbors: 8 };
+        let neighbors = NeighborTensors::new(&search_neighbors(&cloud, &cloud, window).unwrap(), &device);
+        let positions = Tensor::<2>::from_data(TensorData::new(coords, [n, 3]), &device);
+        let features = Tensor::<2>::from_data(TensorData::new(rng.normal_vec(n * f), [n, f]), &device);
+        let v = |rng: &mut SplitMix64, lo, hi| Tensor::<1>::from_data(TensorData::new(rng.uniform_vec(o, lo, hi), [o]), &device);
+        for form in [KernelForm::Separable, KernelForm::Full] {
+            let conv = ContinuousConvConfig::new(f, o).with_form(form).init(&device);
+            let conv = ContinuousConv { bias: Some(Param::from_tensor(v(&mut rng, -1.0, 1.0))), ..conv };
+            let mut norm = BatchNormConfig::new(o).init(&device);
+            norm.gamma = Param::from_tensor(v(&mut rng, 0.5, 2.0));
+            norm.beta = Param::from_tensor(v(&mut rng, -1.0, 1.0));
+            norm.running_mean = RunningState::new(v(&mut rng, -1.0, 1.0));
+            norm.running_var = RunningState::new(v(&mut rng, 0.2, 3.0));
+            let want = host(norm.forward(conv.forward(features.clone(), positions.clone(), positions.clone(), &neighbors)));
+            let folded = fold_batch_norm(&conv, &norm);
+            let got = host(folded.forward(features.clone(), positions.clone(), positions.clone(), &neighbors));
+            let scale = want.iter().fold(1.0f32, |s, x| s.max(x.abs()));
+            for (a, b) in want.iter().zip(&got) {
+                assert!((a - b).abs() <= 1e-4 * scale, "{form:?}: {a} vs {b}");
+            }
+        }
+    }
+}
