@@ -111,14 +111,26 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
     // Groups around successive centres: the first member not yet searched becomes a centre, and
     // every other open member near it joins its group.
     let mut open = [true; CHUNK];
+    // The previous group's centre and squared reach: its candidates are every point in that ball.
+    let mut previous: Option<([f32; D], f32)> = None;
     for first in 0..chunk.len() {
         if !open[first] {
             continue;
         }
         let centre = queries[chunk[first] as usize];
-        // The centre's k nearest bound every member's k-th distance (the k-th nearest is no
-        // farther than the farthest of any k points).
-        tree.nearest(&centre, k, &mut s.seed);
+        // Any k points bound every member's k-th distance (the k-th nearest is no farther than
+        // the farthest of any k points): the centre's k nearest among the previous group's
+        // candidates when the centre lies in that group's ball, else from the tree.
+        match previous {
+            Some((c, r2)) if squared_distance(&centre, &c) <= r2 && s.candidates.len() >= k => {
+                s.picked.clear();
+                s.picked.extend(s.candidates.iter().map(|&p| (squared_distance(&centre, &points[p as usize]), p)));
+                s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+                s.seed.clear();
+                s.seed.extend(s.picked[..k].iter().map(|&(_, p)| p));
+            }
+            _ => tree.nearest(&centre, k, &mut s.seed),
+        }
         let centre_bound =
             s.seed.iter().map(|&p| squared_distance(&centre, &points[p as usize])).fold(0.0f32, f32::max);
         let near2 = NEAR * NEAR * centre_bound;
@@ -138,6 +150,7 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
         // Every point within a member's bound lies within `reach` of the centre; pad for rounding.
         let r2 = reach * reach * (1.0 + 1e-4) + f32::MIN_POSITIVE;
         tree.within(&centre, r2, &mut s.candidates);
+        previous = Some((centre, reach * reach));
         pick_group(points, base, queries, chunk, &bounds, k, s, rows);
     }
 }

@@ -411,12 +411,25 @@ pub(super) unsafe fn forward_avx512<const N: usize>(p: &EdgeProblem, first: usiz
                 }
                 let live = &live[..count];
                 let quads = count / 4;
-                for q in 0..quads {
-                    for (u, acc) in g.iter_mut().enumerate() {
-                        let t = *live.get_unchecked(4 * q + u) as usize;
-                        let a = _mm512_set1_ps(*act.get_unchecked(t));
-                        for l in 0..N {
-                            acc[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), acc[l]);
+                if dense {
+                    // Every unit in order: no index to load.
+                    for q in 0..quads {
+                        for (u, acc) in g.iter_mut().enumerate() {
+                            let t = 4 * q + u;
+                            let a = _mm512_set1_ps(*act.get_unchecked(t));
+                            for l in 0..N {
+                                acc[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), acc[l]);
+                            }
+                        }
+                    }
+                } else {
+                    for q in 0..quads {
+                        for (u, acc) in g.iter_mut().enumerate() {
+                            let t = *live.get_unchecked(4 * q + u) as usize;
+                            let a = _mm512_set1_ps(*act.get_unchecked(t));
+                            for l in 0..N {
+                                acc[l] = _mm512_fmadd_ps(a, _mm512_loadu_ps(w1.add(t * o + 16 * l)), acc[l]);
+                            }
                         }
                     }
                 }
