@@ -54,12 +54,12 @@ impl<const D: usize> TreeQueries<D> for kiddo::ImmutableKdTree<f32, D> {
     fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>) {
         let k = std::num::NonZeroUsize::new(k).expect("k > 0");
         out.clear();
-        out.extend(self.query(q).nearest_n::<SquaredEuclidean<f32>>(k).execute().iter().map(|r| r.item));
+        out.extend(self.query(q).nearest_n::<SquaredEuclidean<f32>>(k).unsorted().execute().iter().map(|r| r.item));
     }
 
     fn within(&self, q: &[f32; D], r2: f32, out: &mut Vec<u32>) {
         out.clear();
-        out.extend(self.query(q).within::<SquaredEuclidean<f32>>(r2).execute().iter().map(|r| r.item));
+        out.extend(self.query(q).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().iter().map(|r| r.item));
     }
 }
 
