@@ -7,7 +7,7 @@
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
-use super::neighborhood::{fill_row, squared_distance};
+use super::neighborhood::squared_distance;
 use super::spatial_order::spatial_order;
 
 /// Queries per chunk.
@@ -95,6 +95,9 @@ struct Scratch {
     coords: Vec<f32>,
     distances: Vec<f32>,
     picked: Vec<(f32, u32)>,
+    /// `(squared distance bits << 32) | global index`: for non-negative distances the integer
+    /// order is the `(distance, index)` order, and one integer compares faster than a pair.
+    keys: Vec<u64>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -192,14 +195,25 @@ fn pick_group<const D: usize>(
                 }
             }
         }
-        s.picked.clear();
-        s.picked.extend(d.iter().zip(&s.candidates).filter(|(dist, _)| **dist <= bound).map(|(&dist, &p)| (dist, p + base)));
-        if s.picked.len() > k {
-            s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            s.picked.truncate(k);
+        s.keys.clear();
+        s.keys.extend(
+            d.iter()
+                .zip(&s.candidates)
+                .filter(|(dist, _)| **dist <= bound)
+                .map(|(&dist, &p)| ((dist.to_bits() as u64) << 32) | (p + base) as u64),
+        );
+        // At least the k seed points pass: each lies within the member's bound, hence in the ball.
+        debug_assert!(s.keys.len() >= k);
+        if s.keys.len() > k {
+            s.keys.select_nth_unstable(k - 1);
+            s.keys.truncate(k);
         }
+        s.keys.sort_unstable();
         // SAFETY: q < queries.len() and this chunk owns row q.
         let (row_indices, row_valid) = unsafe { rows.row(q as usize) };
-        fill_row(&mut s.picked, base, row_indices, row_valid);
+        for ((index, valid), &key) in row_indices.iter_mut().zip(row_valid.iter_mut()).zip(&s.keys) {
+            *index = key as u32;
+            *valid = true;
+        }
     }
 }
