@@ -151,9 +151,15 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
             reach = reach.max(to_centre.sqrt() + bound.sqrt());
         }
         // Every point within a member's bound lies within `reach` of the centre; pad for rounding.
-        let r2 = reach * reach * (1.0 + 1e-4) + f32::MIN_POSITIVE;
-        tree.within(&centre, r2, &mut s.candidates);
-        previous = Some((centre, reach * reach));
+        // When that ball lies inside the previous group's, its candidates are already at hand.
+        let inside = previous.is_some_and(|(c, r2)| {
+            squared_distance(&centre, &c).sqrt() + reach <= r2.sqrt() * (1.0 - 1e-4)
+        });
+        if !inside {
+            let r2 = reach * reach * (1.0 + 1e-4) + f32::MIN_POSITIVE;
+            tree.within(&centre, r2, &mut s.candidates);
+            previous = Some((centre, reach * reach));
+        }
         pick_group(points, base, queries, chunk, &bounds, k, s, rows);
     }
 }
