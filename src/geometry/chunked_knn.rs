@@ -11,7 +11,7 @@ use super::neighborhood::squared_distance;
 use super::spatial_order::spatial_order;
 
 /// Queries per chunk.
-const CHUNK: usize = 32;
+const CHUNK: usize = 64;
 
 /// Members farther than this fraction of the centre's k-th distance from the centre go to a
 /// later group: one outlier would otherwise inflate the whole group's ball.
