@@ -15,6 +15,10 @@
 //! Rows of the output are independent, so the forward pass runs rayon over blocks of output
 //! points. The backward pass scatters into support rows, so each rayon task owns its own
 //! accumulators, summed at the end.
+//!
+//! The loops run in explicit SIMD (`edge_simd`) for output widths of 8, 16, 32 or 64: AVX-512
+//! for the forward pass where the CPU has it (`PCCN_NO_AVX512=1` turns it off), AVX2 + FMA
+//! otherwise and for the backward pass; portable scalar loops for any other width or CPU.
 
 use rayon::prelude::*;
 
@@ -170,9 +174,15 @@ fn add_into(total: &mut [f32], part: &[f32]) {
 // ---- Dispatch: explicit AVX2/FMA code for output widths of 8, 16, 32 or 64 (a row of `o`
 // values held in vector registers), portable scalar loops otherwise.
 
+/// `PCCN_NO_AVX512=1` (read once) keeps the forward pass on the AVX2 code, to compare the two.
+fn avx512_disabled() -> bool {
+    static DISABLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DISABLED.get_or_init(|| std::env::var_os("PCCN_NO_AVX512").is_some())
+}
+
 fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if super::edge_simd::available_avx512() && std::env::var_os("PCCN_NO_AVX512").is_none() {
+    if super::edge_simd::available_avx512() && !avx512_disabled() {
         // SAFETY: the CPU has AVX-512F, AVX2 and FMA.
         let done = unsafe {
             match p.o {
