@@ -12,6 +12,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::{FloatTensor, IntTensor};
 use burn::backend::{Backend, DType, Flex, NdArray, TensorMetadata, backend_extension};
 use burn::tensor::{TensorData, try_read_sync};
+use rayon::prelude::*;
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem, edge_backward, edge_forward};
 
@@ -141,10 +142,11 @@ fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
         assert!(x >= 0 && (x as usize) < n, "neighbour index {x} is outside the {n} support points");
         x as u32
     };
+    // In parallel: a lidar frame's table has millions of entries, converted once per layer.
     match data.dtype() {
-        DType::I64 => data.as_slice::<i64>().expect("i64").iter().map(|&x| check(x)).collect(),
-        DType::I32 => data.as_slice::<i32>().expect("i32").iter().map(|&x| check(x as i64)).collect(),
-        _ => data.convert::<i64>().as_slice::<i64>().expect("i64").iter().map(|&x| check(x)).collect(),
+        DType::I64 => data.as_slice::<i64>().expect("i64").par_iter().map(|&x| check(x)).collect(),
+        DType::I32 => data.as_slice::<i32>().expect("i32").par_iter().map(|&x| check(x as i64)).collect(),
+        _ => data.convert::<i64>().as_slice::<i64>().expect("i64").par_iter().map(|&x| check(x)).collect(),
     }
 }
 
