@@ -53,7 +53,7 @@ fn case(device: &Device, n: usize, m: usize, f: usize, o: usize, window: Neighbo
 fn seeded_layer(config: ContinuousConvConfig, device: &Device, seed: u64) -> ContinuousConv {
     let mut rng = SplitMix64::new(seed);
     let mut layer = config.init(device);
-    let mut fill2 = |p: &mut Param<Tensor<2>>, rng: &mut SplitMix64| {
+    let fill2 = |p: &mut Param<Tensor<2>>, rng: &mut SplitMix64| {
         let [a, b] = p.dims();
         let scale = 1.0 / (a as f32).sqrt();
         *p = Param::from_tensor(Tensor::from_data(TensorData::new(rng.uniform_vec(a * b, -scale, scale), [a, b]), device));
