@@ -2,6 +2,8 @@
 //! networks of it are made of.
 
 mod continuous_conv;
+mod fold_batch_norm;
+pub mod fused;
 mod global_pool;
 mod kernel_mlp;
 mod long_axis;
@@ -11,6 +13,7 @@ mod residual_block;
 mod resnet3d;
 
 pub use continuous_conv::{ContinuousConv, ContinuousConvConfig, KernelForm};
+pub use fold_batch_norm::{batch_norm_affine, fold_batch_norm};
 pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
 pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows};
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
