@@ -176,8 +176,9 @@ fn the_command_line_tools_write_what_they_promise() {
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("mIoU") && table.contains("absent"), "{table}");
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    assert!(report["metrics"]["miou"].as_f64().is_some());
-    assert_eq!(report["metrics"]["classes"].as_array().unwrap().len(), 13);
+    assert!(report["report"]["segmentation"]["miou"].as_f64().is_some());
+    assert_eq!(report["parameters"].as_u64().unwrap() as usize, report["megabytes"].as_f64().map(|mb| (mb * 1e6 / 4.0).round() as usize).unwrap());
+    assert_eq!(report["report"]["segmentation"]["classes"].as_array().unwrap().len(), 13);
 
     let mut files: Vec<String> =
         std::fs::read_dir(&predictions).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
