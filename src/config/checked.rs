@@ -145,6 +145,11 @@ impl Checker<'_> {
         if let Some((field, message)) = spec.augmentation.problem() {
             return Err(self.invalid(&["augmentation", field], &format!("augmentation.{field}"), message));
         }
+        self.require(
+            spec.dataset.task() == crate::config::Task::Segmentation || spec.training.class_weights == ClassWeights::Uniform,
+            &["training", "class_weights"],
+            || format!("are for segmentation; a {} experiment is trained without them", spec.dataset.task()),
+        )?;
         let a = &spec.augmentation;
         let point_augmentation = a.rotate_up || a.scale != (1.0, 1.0) || a.jitter > 0.0 || a.dropout > 0.0 || a.stretch > 0.0;
         match spec.dataset.task() {

@@ -34,7 +34,7 @@ pub use s3dis::{S3disRoom, read_s3dis_room, s3dis_class};
 pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
 pub use segmentation_batch::{FullCloud, SegmentationBatch, SegmentationCloud, cloud_neighborhoods, label_histogram};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
-pub use shape_splits::{ShapeSplits, load_shapes, shape_classes};
+pub use shape_splits::{SHAPE_FEATURES, ShapeSplits, load_shapes, shape_classes};
 pub use splits::{SegmentationSplits, Split, describe_dataset, load_segmentation};
 pub use synthetic_rooms::{RoomGenerator, generate_rooms};
 pub use voxel_input::VoxelInput;

@@ -9,6 +9,9 @@ use super::segmentation_batch::SegmentationCloud;
 use crate::config::{DatasetSpec, Experiment};
 use crate::error::{PccnError, Result};
 
+/// Features per point of a shape: its normalised x, y, z.
+pub const SHAPE_FEATURES: usize = 3;
+
 /// The shapes of a classification experiment.
 #[derive(Clone, Debug)]
 pub struct ShapeSplits {
@@ -42,7 +45,7 @@ fn as_cloud(shape: ClassifiedCloud, sampling: usize) -> SegmentationCloud {
         name: if sampling == 0 { shape.name } else { format!("{}_s{sampling}", shape.name) },
         features: shape.positions.clone(),
         positions: shape.positions,
-        feature_dim: 3,
+        feature_dim: SHAPE_FEATURES,
         xyz_feature_origin: Some([0.0; 3]),
         labels: vec![shape.class; n],
         full: None,

@@ -169,7 +169,7 @@ pub fn evaluate_checkpoint(checkpoint: &Path, config: Option<&Path>, overrides: 
             let splits = load_shapes(&experiment)?;
             let shapes = splits.get(split).to_vec();
             let neighborhoods = cloud_neighborhoods(&shapes, spec.neighbors)?;
-            let model = build_classifier(&spec.model, 3, splits.class_names.len(), &device)?;
+            let model = build_classifier(&spec.model, crate::data::SHAPE_FEATURES, splits.class_names.len(), &device)?;
             let model = checkpoint.load_model(model)?;
             let predicted = predict_classes(&model, &shapes, &neighborhoods, batch_size, &device);
             let report = Report::Classification(ClassificationReport::new(&shapes, &predicted, &splits.class_names));

@@ -35,7 +35,7 @@ impl TrainingTask for ClassificationTask<'_> {
     }
 
     fn build(&self, device: &Device) -> Result<ShapeClassifier> {
-        build_classifier(&self.experiment.spec().model, 3, self.splits.class_names.len(), device)
+        build_classifier(&self.experiment.spec().model, crate::data::SHAPE_FEATURES, self.splits.class_names.len(), device)
     }
 
     fn loss(&self, model: &ShapeClassifier, batch: &[usize], epoch: usize, device: &Device) -> Result<(Tensor<1>, usize)> {
