@@ -1,6 +1,7 @@
 //! The fused continuous convolution against the plain-tensor-op reference: forward and every
 //! gradient (features, support and query positions, the separable weight, every kernel MLP
-//! weight and bias, the output bias) on each CPU backend, at more than 2^16 neighbour entries.
+//! weight and bias, the output bias) on every backend, at more than 2^16 neighbour entries:
+//! flex and ndarray against their own reference, wgpu (the CubeCL kernels) against flex's.
 
 mod common;
 
@@ -104,23 +105,58 @@ fn evaluate(layer: &ContinuousConv, c: &Case, device: &Device, fused: bool) -> V
     results
 }
 
-fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: NeighborWindow, normalize: bool) {
-    let device = device_choice.autodiff_device();
-    device.seed(3);
+/// Sets the first kernel layer's bias to +20 on even hidden units and -20 on odd ones: every
+/// pre-activation is then far from ReLU's kink, so two backends whose `A_i - B_j` round
+/// differently cannot disagree on a unit's derivative. (Among the million pre-activations of
+/// a case some land within one rounding error of 0; there the derivative legitimately depends
+/// on the rounding.)
+fn pin_hidden_units(layer: &mut ContinuousConv, device: &Device) {
+    let bias = layer.kernel.layers[0].bias.as_mut().expect("kernel layers have biases");
+    let [h] = bias.dims();
+    let values: Vec<f32> = (0..h).map(|t| if t % 2 == 0 { 20.0 } else { -20.0 }).collect();
+    *bias = Param::from_tensor(Tensor::from_data(TensorData::new(values, [h]), device));
+}
+
+/// The fused layer on `fused_on` against the reference layer on `reference_on`, same data and
+/// parameters (with [`pin_hidden_units`] when `pinned`).
+fn compare_on(
+    reference_on: DeviceChoice,
+    fused_on: DeviceChoice,
+    activation: KernelActivation,
+    window: NeighborWindow,
+    normalize: bool,
+    pinned: bool,
+) {
     let (n, m, f, o) = (3000, 2800, 6, 32);
-    let c = case(&device, n, m, f, o, window);
-    assert!(c.neighbors.dims()[0] * c.neighbors.dims()[1] > 1 << 16, "the test needs more than 2^16 entries");
     let config = ContinuousConvConfig::new(f, o)
         .with_kernel_hidden(vec![16])
         .with_kernel_activation(activation)
         .with_normalize(normalize);
-    let layer = seeded_layer(config, &device, 17);
-    assert!(layer.fuses_on(&device));
-    let reference = evaluate(&layer, &c, &device, false);
-    let fused = evaluate(&layer, &c, &device, true);
+    let run = |choice: DeviceChoice, fused: bool| {
+        let device = choice.autodiff_device();
+        device.seed(3);
+        let c = case(&device, n, m, f, o, window);
+        assert!(c.neighbors.dims()[0] * c.neighbors.dims()[1] > 1 << 16, "the test needs more than 2^16 entries");
+        let mut layer = seeded_layer(config.clone(), &device, 17);
+        if pinned {
+            pin_hidden_units(&mut layer, &device);
+        }
+        assert!(!fused || layer.fuses_on(&device), "{choice} has no fused kernel");
+        evaluate(&layer, &c, &device, fused)
+    };
+    let reference = run(reference_on, false);
+    let fused = run(fused_on, true);
     for ((name, want), (_, got)) in reference.iter().zip(&fused) {
-        assert_close(&format!("{device_choice} {activation:?} {name}"), want, got, 2e-4);
+        assert_close(&format!("{fused_on} fused vs {reference_on} reference, {activation:?} {name}"), want, got, 2e-4);
     }
+}
+
+fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: NeighborWindow, normalize: bool) {
+    compare_on(device_choice, device_choice, activation, window, normalize, false);
+}
+
+fn wgpu_tested() -> bool {
+    common::test_devices().contains(&DeviceChoice::Wgpu)
 }
 
 #[test]
@@ -143,7 +179,7 @@ fn fused_matches_the_reference_with_masked_slots() {
 
 #[test]
 fn fused_forward_without_autodiff_matches() {
-    for choice in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+    for choice in common::test_devices() {
         let device = choice.device();
         device.seed(1);
         let c = case(&device, 500, 400, 4, 8, NeighborWindow::Knn { k: 10 });
@@ -195,19 +231,13 @@ fn fused_gradients_are_deterministic() {
 
 
 #[test]
-fn wgpu_takes_the_reference_path() {
-    // No CubeCL kernel yet: on wgpu `forward_fused` is `forward`.
-    if !common::test_devices().contains(&DeviceChoice::Wgpu) {
+fn fused_on_wgpu_matches_the_reference() {
+    if !wgpu_tested() {
         return;
     }
-    let device = DeviceChoice::Wgpu.device();
-    let c = case(&device, 200, 150, 3, 8, NeighborWindow::Knn { k: 6 });
-    let layer = ContinuousConvConfig::new(3, 8).init(&device);
-    assert!(!layer.fuses_on(&device));
-    let support = tensor2(c.support.clone(), c.n, D, &device);
-    let queries = tensor2(c.queries.clone(), c.m, D, &device);
-    let features = tensor2(c.features.clone(), c.n, c.f, &device);
-    let want = host(layer.forward(features.clone(), support.clone(), queries.clone(), &c.neighbors));
-    let got = host(layer.forward_fused(features, support, queries, &c.neighbors));
-    assert_eq!(want, got);
+    let radius = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
+    compare_on(DeviceChoice::Flex, DeviceChoice::Wgpu, KernelActivation::Tanh, radius, false, false);
+    // ReLU with half the hidden units always on and half always off: both branches, no kink.
+    compare_on(DeviceChoice::Flex, DeviceChoice::Wgpu, KernelActivation::Relu, NeighborWindow::Knn { k: 24 }, true, true);
 }
+

@@ -99,7 +99,7 @@ impl FlowNet {
         let [m, _] = target.dims();
         let device = target.device();
         let carried = sampler.sample(self.fcn.forward(volume));
-        let motion = self.cross.forward(Tensor::ones([m, 1], &device), target, source.clone(), cross_neighbors);
+        let motion = self.cross.forward_fused(Tensor::ones([m, 1], &device), target, source.clone(), cross_neighbors);
         let mut h = Tensor::cat(vec![carried, motion], 1);
         let mut flows = Vec::with_capacity(self.blocks.len());
         for (block, head) in self.blocks.iter().zip(&self.heads) {

@@ -61,7 +61,7 @@ impl ResidualBlock {
     /// - neighbors: `[n, k]` (neighbours of every point among the same points)
     /// - output: `[n, o]`
     pub fn forward(&self, features: Tensor<2>, positions: Tensor<2>, neighbors: &NeighborTensors) -> Tensor<2> {
-        let mut h = self.conv.forward(features.clone(), positions.clone(), positions, neighbors);
+        let mut h = self.conv.forward_fused(features.clone(), positions.clone(), positions, neighbors);
         if let Some(norm) = &self.norm {
             h = norm.forward(h);
         }

@@ -1,6 +1,7 @@
 //! The fused edge convolution as a burn backend extension: a host (Rust + rayon) kernel for the
-//! Flex and NdArray backends, and a hand-written Autodiff backward that recomputes the kernel
-//! MLP instead of storing it.
+//! Flex and NdArray backends, CubeCL kernels for the CubeCL backend (wgpu; see
+//! [`super::cube_backend`]), lazily recorded under Fusion, and a hand-written Autodiff backward
+//! that recomputes the kernel MLP instead of storing it.
 
 #![allow(deprecated)] // NdArray is deprecated in burn 0.22 but still supported here.
 
@@ -9,15 +10,34 @@ use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::fusion::custom::TensorSpec;
 use burn::backend::tensor::{FloatTensor, IntTensor};
-use burn::backend::{Backend, DType, Flex, NdArray, TensorMetadata, backend_extension};
+use burn::backend::{
+    AutodiffBackend, Backend, DType, ExtensionType, Flex, NdArray, Shape, TensorMetadata, backend_extension,
+};
 use burn::tensor::{TensorData, try_read_sync};
 use rayon::prelude::*;
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem, edge_backward, edge_forward};
 
+/// The gradients of [`FusedConvBackend::fused_edge_conv_backward`], each shaped like its input.
+#[derive(ExtensionType, Debug)]
+#[extension_type(fusion)]
+pub struct FusedConvGradients<B: Backend> {
+    /// `[m, h]`.
+    pub query_terms: FloatTensor<B>,
+    /// `[n, h]`.
+    pub support_terms: FloatTensor<B>,
+    /// `[n, o]`.
+    pub projected: FloatTensor<B>,
+    /// `[h, o]`.
+    pub w1: FloatTensor<B>,
+    /// `[o]`.
+    pub b1: FloatTensor<B>,
+}
+
 /// The fused separable continuous convolution (see [`super::edge_kernel`] for the maths).
-#[backend_extension(Flex, NdArray, Autodiff)]
+#[backend_extension(Flex, NdArray, Cube, Fusion, Autodiff)]
 pub trait FusedConvBackend: Backend {
     /// `h_i = sum_s w_is * (act(A_i - B_j) W1 + b1) ⊙ P_j` with `j = indices[i, s]`.
     ///
@@ -29,6 +49,7 @@ pub trait FusedConvBackend: Backend {
     /// - tanh: the hidden activation is tanh (ReLU otherwise)
     /// - output: `[m, o]`
     #[allow(clippy::too_many_arguments)]
+    #[fusion(dtype = query_terms, shape = output_shape(query_terms, projected))]
     fn fused_edge_conv(
         query_terms: FloatTensor<Self>,
         support_terms: FloatTensor<Self>,
@@ -39,6 +60,50 @@ pub trait FusedConvBackend: Backend {
         weights: FloatTensor<Self>,
         tanh: bool,
     ) -> FloatTensor<Self>;
+
+    /// The gradients of [`fused_edge_conv`](Self::fused_edge_conv)'s float inputs (all but
+    /// `weights`) for the output gradient `grad_out` `[m, o]`, each shaped like its input.
+    /// Itself not differentiable (no second derivatives).
+    #[allow(clippy::too_many_arguments)]
+    #[fusion(meta = gradient_specs)]
+    fn fused_edge_conv_backward(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+        grad_out: FloatTensor<Self>,
+    ) -> FusedConvGradients<Self>;
+}
+
+/// The forward output's shape, `[m, o]`, for Fusion's lazy recording.
+fn output_shape(query_terms: &Shape, projected: &Shape) -> Shape {
+    Shape::from(vec![query_terms[0], projected[1]])
+}
+
+/// The backward outputs' shapes and types: those of the five differentiated inputs.
+#[allow(clippy::too_many_arguments)]
+fn gradient_specs(
+    query_terms: &TensorSpec,
+    support_terms: &TensorSpec,
+    projected: &TensorSpec,
+    w1: &TensorSpec,
+    b1: &TensorSpec,
+    _indices: &TensorSpec,
+    _weights: &TensorSpec,
+    _tanh: &bool,
+    _grad_out: &TensorSpec,
+) -> FusedConvGradientsMetadata {
+    FusedConvGradientsMetadata {
+        query_terms: query_terms.clone(),
+        support_terms: support_terms.clone(),
+        projected: projected.clone(),
+        w1: w1.clone(),
+        b1: b1.clone(),
+    }
 }
 
 impl FusedConvBackend for Flex {
@@ -54,6 +119,20 @@ impl FusedConvBackend for Flex {
     ) -> FloatTensor<Self> {
         host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
     }
+
+    fn fused_edge_conv_backward(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+        grad_out: FloatTensor<Self>,
+    ) -> FusedConvGradients<Self> {
+        host_backward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh }, grad_out)
+    }
 }
 
 impl FusedConvBackend for NdArray {
@@ -68,6 +147,20 @@ impl FusedConvBackend for NdArray {
         tanh: bool,
     ) -> FloatTensor<Self> {
         host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
+    }
+
+    fn fused_edge_conv_backward(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+        grad_out: FloatTensor<Self>,
+    ) -> FusedConvGradients<Self> {
+        host_backward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh }, grad_out)
     }
 }
 
@@ -134,7 +227,7 @@ fn read_floats<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
 }
 
 /// Support indices as `u32`, each checked to be in `0..n`.
-fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
+pub(super) fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
     let data = try_read_sync(B::int_into_data(t))
         .expect("CPU backends read synchronously")
         .expect("reading a CPU tensor cannot fail");
@@ -185,19 +278,19 @@ fn host_forward<B: Backend>(inputs: HostInputs<B>) -> FloatTensor<B> {
 }
 
 /// Gradients for (query terms, support terms, projected, w1, b1).
-fn host_backward<B: Backend>(inputs: HostInputs<B>, grad: FloatTensor<B>) -> [FloatTensor<B>; 5] {
+fn host_backward<B: Backend>(inputs: HostInputs<B>, grad: FloatTensor<B>) -> FusedConvGradients<B> {
     let device = inputs.query_terms.device();
     let host = to_host(inputs);
     let grad = read_floats::<B>(grad);
     let [m, n, _, h, o] = host.dims;
     let g = edge_backward(&host.problem(), &grad);
-    [
-        upload::<B>(g.query_terms, vec![m, h], &device),
-        upload::<B>(g.support_terms, vec![n, h], &device),
-        upload::<B>(g.projected, vec![n, o], &device),
-        upload::<B>(g.w1, vec![h, o], &device),
-        upload::<B>(g.b1, vec![o], &device),
-    ]
+    FusedConvGradients {
+        query_terms: upload::<B>(g.query_terms, vec![m, h], &device),
+        support_terms: upload::<B>(g.support_terms, vec![n, h], &device),
+        projected: upload::<B>(g.projected, vec![n, o], &device),
+        w1: upload::<B>(g.w1, vec![h, o], &device),
+        b1: upload::<B>(g.b1, vec![o], &device),
+    }
 }
 
 /// Backward of [`FusedConvBackend::fused_edge_conv`]: keeps only the (small) inputs and
@@ -205,12 +298,24 @@ fn host_backward<B: Backend>(inputs: HostInputs<B>, grad: FloatTensor<B>) -> [Fl
 #[derive(Debug)]
 struct FusedEdgeConvBackward;
 
-impl<B: Backend> Backward<B, 5> for FusedEdgeConvBackward {
+impl<B: Backend + FusedConvBackend> Backward<B, 5> for FusedEdgeConvBackward {
     type State = HostInputs<B>;
 
     fn backward(self, ops: Ops<Self::State, 5>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let grad = grads.consume::<B>(&ops.node);
-        let computed = host_backward::<B>(ops.state, grad);
+        let x = ops.state;
+        let g = B::fused_edge_conv_backward(
+            x.query_terms,
+            x.support_terms,
+            x.projected,
+            x.w1,
+            x.b1,
+            x.indices,
+            x.weights,
+            x.tanh,
+            grad,
+        );
+        let computed = [g.query_terms, g.support_terms, g.projected, g.w1, g.b1];
         for (parent, gradient) in ops.parents.into_iter().zip(computed) {
             if let Some(node) = parent {
                 grads.register::<B>(node.id, gradient);
@@ -266,6 +371,38 @@ impl<B: Backend + FusedConvBackend, C: CheckpointStrategy> FusedConvBackend for 
                 weights,
                 tanh,
             )),
+        }
+    }
+
+    fn fused_edge_conv_backward(
+        query_terms: FloatTensor<Self>,
+        support_terms: FloatTensor<Self>,
+        projected: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+        weights: FloatTensor<Self>,
+        tanh: bool,
+        grad_out: FloatTensor<Self>,
+    ) -> FusedConvGradients<Self> {
+        // Not tracked: the gradients come back as constants.
+        let g = B::fused_edge_conv_backward(
+            Self::inner(query_terms),
+            Self::inner(support_terms),
+            Self::inner(projected),
+            Self::inner(w1),
+            Self::inner(b1),
+            indices,
+            Self::inner(weights),
+            tanh,
+            Self::inner(grad_out),
+        );
+        FusedConvGradients {
+            query_terms: Self::from_inner(g.query_terms),
+            support_terms: Self::from_inner(g.support_terms),
+            projected: Self::from_inner(g.projected),
+            w1: Self::from_inner(g.w1),
+            b1: Self::from_inner(g.b1),
         }
     }
 }

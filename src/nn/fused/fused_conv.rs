@@ -6,10 +6,14 @@ use burn::tensor::{Device, Int, Tensor};
 use super::extension::FusedConvBackend;
 use crate::nn::{ContinuousConv, KernelActivation, NeighborTensors, add_row_bias};
 
-/// Whether the fused kernel runs on `device` (Flex and NdArray, with or without autodiff).
+/// Whether the fused kernel runs on `device`: Flex and NdArray (the host kernel) and the CubeCL
+/// devices, wgpu among them (the CubeCL kernels), with or without autodiff.
 pub fn fused_supported(device: &Device) -> bool {
     #[allow(deprecated)]
-    let supported = matches!(device.clone().inner().as_dispatch(), DispatchDevice::Flex(_) | DispatchDevice::NdArray(_));
+    let supported = matches!(
+        device.clone().inner().as_dispatch(),
+        DispatchDevice::Flex(_) | DispatchDevice::NdArray(_) | DispatchDevice::Cube(_)
+    );
     supported
 }
 
@@ -38,7 +42,7 @@ pub fn fused_edge_conv(
     activation: KernelActivation,
 ) -> Tensor<2> {
     let device = query_terms.device();
-    assert!(fused_supported(&device), "the fused continuous convolution runs on flex and ndarray devices, not {device:?}");
+    assert!(fused_supported(&device), "the fused continuous convolution runs on flex, ndarray and CubeCL (wgpu) devices, not {device:?}");
     Tensor::from_dispatch(<Dispatch as FusedConvBackend>::fused_edge_conv(
         query_terms.into_dispatch(),
         support_terms.into_dispatch(),
@@ -53,7 +57,8 @@ pub fn fused_edge_conv(
 
 impl ContinuousConv {
     /// Whether [`forward_fused`](Self::forward_fused) takes the fused path for this layer on
-    /// `device`: the separable form with one hidden kernel layer, on a CPU backend.
+    /// `device`: the separable form with one hidden kernel layer, on a backend with a fused kernel
+    /// ([`fused_supported`]).
     pub fn fuses_on(&self, device: &Device) -> bool {
         self.weight.is_some() && self.kernel.layers.len() == 2 && fused_supported(device)
     }

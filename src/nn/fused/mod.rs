@@ -5,11 +5,13 @@
 //! [`ContinuousConv::forward`]: super::ContinuousConv::forward
 //! [`ContinuousConv::forward_fused`]: super::ContinuousConv::forward_fused
 
+mod cube_backend;
+mod cube_kernels;
 mod edge_kernel;
 mod edge_simd;
 mod extension;
 mod fused_conv;
 
 pub use edge_kernel::{EdgeActivation, EdgeGradients, EdgeProblem, edge_backward, edge_forward};
-pub use extension::FusedConvBackend;
+pub use extension::{FusedConvBackend, FusedConvGradients};
 pub use fused_conv::{fused_edge_conv, fused_supported};
