@@ -1,4 +1,6 @@
 //! A residual block of continuous convolution: `skip(x) + act(norm(conv(x)))`, the skip optional.
+//! The convolution runs through [`ContinuousConv::forward_fused`] (the fused kernel where the
+//! layer and device allow it, the reference layer otherwise: the same values).
 
 use burn::config::Config;
 use burn::module::Module;
