@@ -7,12 +7,22 @@
 //! too. The helpers below route around both: bias via a matmul with a column of ones (its
 //! gradient is a matmul too), and long maxima in chunks.
 
-use burn::tensor::Tensor;
+use burn::backend::DispatchDevice;
+use burn::tensor::{Device, Tensor};
 
 /// Longest axis any helper here hands to a backend reduction.
 pub const SAFE_REDUCE_LEN: usize = 32_768;
 
-/// `x + bias` on every row, with a gradient for `bias` that does not reduce along `rows`.
+/// Whether `device`'s backend reduces long axes correctly: the CPU backends (Flex, NdArray, with
+/// or without autodiff) do, and there the workarounds below would only cost time.
+fn reduces_long_axes(device: &Device) -> bool {
+    #[allow(deprecated)]
+    let cpu = matches!(device.clone().inner().as_dispatch(), DispatchDevice::Flex(_) | DispatchDevice::NdArray(_));
+    cpu
+}
+
+/// `x + bias` on every row, with a gradient for `bias` that does not reduce along `rows` (on
+/// backends where that reduction is wrong; a plain broadcast elsewhere).
 ///
 /// # Shapes
 /// - x: `[rows, o]`
@@ -20,7 +30,7 @@ pub const SAFE_REDUCE_LEN: usize = 32_768;
 /// - output: `[rows, o]`
 pub fn add_row_bias(x: Tensor<2>, bias: Tensor<1>) -> Tensor<2> {
     let [rows, o] = x.dims();
-    if rows < SAFE_REDUCE_LEN {
+    if rows < SAFE_REDUCE_LEN || reduces_long_axes(&x.device()) {
         return x + bias.unsqueeze_dim(0);
     }
     let ones = Tensor::<2>::ones([rows, 1], &x.device());

@@ -23,8 +23,10 @@ impl NeighborTensors {
     /// Uploads `neighborhood` to `device`.
     pub fn new(neighborhood: &Neighborhood, device: &Device) -> Self {
         let [m, k] = [neighborhood.queries, neighborhood.k];
-        // Converted in parallel: a lidar frame has millions of slots.
-        let indices: Vec<i64> = neighborhood.indices.par_iter().map(|&i| i as i64).collect();
+        // Converted in parallel: a lidar frame has millions of slots. As i32, the default int
+        // type of flex and wgpu, so that those upload the table without another conversion.
+        let indices: Vec<i32> =
+            neighborhood.indices.par_iter().map(|&i| i32::try_from(i).expect("support index beyond i32")).collect();
         let indices = Tensor::<2, Int>::from_data(TensorData::new(indices, [m, k]), device);
         let inverse_count: Vec<f32> =
             (0..m).into_par_iter().map(|i| 1.0 / neighborhood.valid_count(i).max(1) as f32).collect();

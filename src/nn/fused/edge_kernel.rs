@@ -16,9 +16,10 @@
 //! points. The backward pass scatters into support rows, so each rayon task owns its own
 //! accumulators, summed at the end.
 //!
-//! The loops run in explicit SIMD (`edge_simd`) for output widths of 8, 16, 32 or 64: AVX-512
-//! for the forward pass where the CPU has it (`PCCN_NO_AVX512=1` turns it off), AVX2 + FMA
-//! otherwise and for the backward pass; portable scalar loops for any other width or CPU.
+//! The loops run in explicit SIMD for output widths of 8, 16, 32 or 64: the forward pass with
+//! AVX-512 where the CPU has it (`edge_avx512`, slots in register blocks; `PCCN_NO_AVX512=1`
+//! turns it off), AVX2 + FMA otherwise and for the backward pass (`edge_simd`); portable scalar
+//! loops for any other width or CPU.
 
 use rayon::prelude::*;
 
@@ -182,13 +183,15 @@ fn avx512_disabled() -> bool {
 
 fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if super::edge_simd::available_avx512() && !avx512_disabled() {
-        // SAFETY: the CPU has AVX-512F, AVX2 and FMA.
+    if super::edge_avx512::available() && !avx512_disabled() {
+        // SAFETY: the CPU has AVX-512F.
         let done = unsafe {
-            match p.o {
-                16 => super::edge_simd::forward_avx512::<1>(p, first, out),
-                32 => super::edge_simd::forward_avx512::<2>(p, first, out),
-                64 => super::edge_simd::forward_avx512::<4>(p, first, out),
+            use super::edge_avx512::forward_blocked;
+            match (p.o, p.h) {
+                (32, 32) => forward_blocked::<2, 8, 32>(p, first, out),
+                (16, _) => forward_blocked::<1, 16, 0>(p, first, out),
+                (32, _) => forward_blocked::<2, 8, 0>(p, first, out),
+                (64, _) => forward_blocked::<4, 4, 0>(p, first, out),
                 _ => false,
             }
         };
@@ -443,8 +446,16 @@ mod tests {
 
     #[test]
     fn forward_matches_the_naive_sum_for_specialised_and_other_widths() {
-        for &(o, act) in &[(32, EdgeActivation::Relu), (7, EdgeActivation::Tanh), (16, EdgeActivation::Tanh)] {
-            let (m, n, k, h) = (70, 50, 5, 9);
+        let cases = [
+            (32, 9, EdgeActivation::Relu),
+            (7, 9, EdgeActivation::Tanh),
+            (16, 9, EdgeActivation::Tanh),
+            (32, 32, EdgeActivation::Relu),
+            (64, 16, EdgeActivation::Relu),
+            (16, 48, EdgeActivation::Relu),
+        ];
+        for &(o, h, act) in &cases {
+            let (m, n, k) = (70, 50, 5);
             let (qa, sb, pp, w1, b1) = (values(m * h, 1), values(n * h, 2), values(n * o, 3), values(h * o, 4), values(o, 5));
             let indices: Vec<u32> = (0..m * k).map(|x| (x * 7 % n) as u32).collect();
             let weights: Vec<f32> = (0..m * k).map(|x| if x % 4 == 3 { 0.0 } else { 0.25 }).collect();
@@ -458,38 +469,90 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn forward_matches_when_slots_share_dead_units_and_rows_span_blocks() {
+        // Every third hidden unit is dead for every slot (a very negative A column), the others
+        // mixed; k = 21 gives blocks inside one row and blocks across rows; some slots padded.
+        for &(o, h) in &[(32, 32), (16, 48), (64, 16)] {
+            let (m, n, k) = (40, 60, 21);
+            let mut qa = values(m * h, 11);
+            for (x, v) in qa.iter_mut().enumerate() {
+                if x % h % 3 == 0 {
+                    *v -= 5.0;
+                }
+            }
+            let (sb, pp, w1, b1) = (values(n * h, 12), values(n * o, 13), values(h * o, 14), values(o, 15));
+            let indices: Vec<u32> = (0..m * k).map(|x| (x * 13 % n) as u32).collect();
+            let weights: Vec<f32> = (0..m * k).map(|x| if x % 17 == 5 { 0.0 } else { 0.5 + (x % 3) as f32 }).collect();
+            let p = EdgeProblem {
+                query_terms: &qa, support_terms: &sb, projected: &pp, w1: &w1, b1: &b1, indices: &indices,
+                weights: &weights, row_weights: false, activation: EdgeActivation::Relu, m, n, k, h, o,
+            };
+            let (fast, slow) = (edge_forward(&p), naive(&p));
+            for (a, b) in fast.iter().zip(&slow) {
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h})");
+            }
+        }
+    }
 }
 
 #[cfg(test)]
 mod timing {
     use super::*;
 
+    /// This thread's CPU time in nanoseconds (Linux; NaN elsewhere).
+    fn thread_cpu_ns() -> f64 {
+        let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+        stat.split_whitespace().next().and_then(|x| x.parse::<f64>().ok()).unwrap_or(f64::NAN)
+    }
+
     /// `cargo test --lib edge_kernel_timing -- --ignored --nocapture`: nanoseconds per edge of
-    /// the forward and backward kernels, support rows in cache (small `n`) or not.
+    /// the forward (best of 5; on one thread, in CPU time, and on the pool, in wall time) and
+    /// backward kernels, with support rows in cache (small `n`), local (each point's neighbours
+    /// within 256 rows of it, as in Morton order) or random.
     #[test]
     #[ignore]
     fn edge_kernel_timing() {
-        for &n in &[1000usize, 124_668] {
-            let (m, k, h, o) = (20_000, 50, 32, 32);
+        for &(n, local) in &[(1000usize, false), (124_668, true), (124_668, false)] {
+            let (m, k, h, o) = (100_000, 50, 32, 32);
             let val = |len: usize, seed: u64| -> Vec<f32> {
                 let mut rng = crate::rng::SplitMix64::new(seed);
                 rng.uniform_vec(len, -1.0, 1.0)
             };
             let (qa, sb, pp, w1, b1) = (val(m * h, 1), val(n * h, 2), val(n * o, 3), val(h * o, 4), val(o, 5));
             let mut rng = crate::rng::SplitMix64::new(9);
-            let indices: Vec<u32> = (0..m * k).map(|_| rng.below(n) as u32).collect();
+            let indices: Vec<u32> = (0..m * k)
+                .map(|e| if local { ((e / k * n / m + rng.below(256)) % n) as u32 } else { rng.below(n) as u32 })
+                .collect();
             let weights = vec![1.0f32; m];
             let p = EdgeProblem {
                 query_terms: &qa, support_terms: &sb, projected: &pp, w1: &w1, b1: &b1, indices: &indices,
                 weights: &weights, row_weights: true, activation: EdgeActivation::Relu, m, n, k, h, o,
             };
-            let t = std::time::Instant::now();
-            let out = edge_forward(&p);
-            let fwd = t.elapsed().as_secs_f64() * 1e9 / (m * k) as f64;
+            let mut one = vec![0.0f32; m * o];
+            let mut cpu = f64::INFINITY;
+            for _ in 0..5 {
+                let start = thread_cpu_ns();
+                dispatch_forward(&p, 0, &mut one);
+                cpu = cpu.min((thread_cpu_ns() - start) / (m * k) as f64);
+            }
+            let mut fwd = f64::INFINITY;
+            let mut out = vec![];
+            for _ in 0..5 {
+                let t = std::time::Instant::now();
+                out = edge_forward(&p);
+                fwd = fwd.min(t.elapsed().as_secs_f64() * 1e9 / (m * k) as f64);
+            }
             let t = std::time::Instant::now();
             let g = edge_backward(&p, &out);
             let bwd = t.elapsed().as_secs_f64() * 1e9 / (m * k) as f64;
-            eprintln!("n = {n}: forward {fwd:.1} ns/edge, backward {bwd:.1} ns/edge ({} threads) {}", rayon::current_num_threads(), g.b1[0]);
+            let threads = rayon::current_num_threads();
+            eprintln!(
+                "n = {n}, local {local}: forward {cpu:.1} CPU ns/edge on one thread, {fwd:.1} ns/edge on {threads} threads; \
+                 backward {bwd:.1} ns/edge {}",
+                g.b1[0]
+            );
         }
     }
 }

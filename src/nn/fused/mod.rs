@@ -5,6 +5,7 @@
 //! [`ContinuousConv::forward`]: super::ContinuousConv::forward
 //! [`ContinuousConv::forward_fused`]: super::ContinuousConv::forward_fused
 
+mod edge_avx512;
 mod edge_kernel;
 mod edge_simd;
 mod extension;
