@@ -7,6 +7,7 @@
 
 mod cube_backend;
 mod cube_kernels;
+mod edge_avx512;
 mod edge_kernel;
 mod edge_simd;
 mod extension;
