@@ -10,8 +10,10 @@ use rayon::prelude::*;
 use super::neighborhood::squared_distance;
 use super::spatial_order::spatial_order;
 
-/// Queries per chunk.
-const CHUNK: usize = 64;
+/// Queries per chunk. Within a chunk a group reuses the previous group's candidates, so longer
+/// chunks save tree queries: on the 124,668-point lidar frame with k = 50, 256 took 187 ms
+/// against 202 ms for 64 and 221 ms for 32 (512 and 1024: no better).
+const CHUNK: usize = 256;
 
 /// Members farther than this fraction of the centre's k-th distance from the centre go to a
 /// later group: one outlier would otherwise inflate the whole group's ball.
