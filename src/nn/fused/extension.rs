@@ -106,63 +106,43 @@ fn gradient_specs(
     }
 }
 
-impl FusedConvBackend for Flex {
-    fn fused_edge_conv(
-        query_terms: FloatTensor<Self>,
-        support_terms: FloatTensor<Self>,
-        projected: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        indices: IntTensor<Self>,
-        weights: FloatTensor<Self>,
-        tanh: bool,
-    ) -> FloatTensor<Self> {
-        host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
-    }
+/// The host kernel on a CPU backend whose tensors read back synchronously.
+macro_rules! host_fused_conv_backend {
+    ($backend:ty) => {
+        impl FusedConvBackend for $backend {
+            fn fused_edge_conv(
+                query_terms: FloatTensor<Self>,
+                support_terms: FloatTensor<Self>,
+                projected: FloatTensor<Self>,
+                w1: FloatTensor<Self>,
+                b1: FloatTensor<Self>,
+                indices: IntTensor<Self>,
+                weights: FloatTensor<Self>,
+                tanh: bool,
+            ) -> FloatTensor<Self> {
+                host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
+            }
 
-    fn fused_edge_conv_backward(
-        query_terms: FloatTensor<Self>,
-        support_terms: FloatTensor<Self>,
-        projected: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        indices: IntTensor<Self>,
-        weights: FloatTensor<Self>,
-        tanh: bool,
-        grad_out: FloatTensor<Self>,
-    ) -> FusedConvGradients<Self> {
-        host_backward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh }, grad_out)
-    }
+            fn fused_edge_conv_backward(
+                query_terms: FloatTensor<Self>,
+                support_terms: FloatTensor<Self>,
+                projected: FloatTensor<Self>,
+                w1: FloatTensor<Self>,
+                b1: FloatTensor<Self>,
+                indices: IntTensor<Self>,
+                weights: FloatTensor<Self>,
+                tanh: bool,
+                grad_out: FloatTensor<Self>,
+            ) -> FusedConvGradients<Self> {
+                let inputs = HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh };
+                host_backward::<Self>(inputs, grad_out)
+            }
+        }
+    };
 }
 
-impl FusedConvBackend for NdArray {
-    fn fused_edge_conv(
-        query_terms: FloatTensor<Self>,
-        support_terms: FloatTensor<Self>,
-        projected: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        indices: IntTensor<Self>,
-        weights: FloatTensor<Self>,
-        tanh: bool,
-    ) -> FloatTensor<Self> {
-        host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
-    }
-
-    fn fused_edge_conv_backward(
-        query_terms: FloatTensor<Self>,
-        support_terms: FloatTensor<Self>,
-        projected: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        indices: IntTensor<Self>,
-        weights: FloatTensor<Self>,
-        tanh: bool,
-        grad_out: FloatTensor<Self>,
-    ) -> FusedConvGradients<Self> {
-        host_backward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh }, grad_out)
-    }
-}
+host_fused_conv_backend!(Flex);
+host_fused_conv_backend!(NdArray);
 
 /// The inputs of one call, on backend `B`.
 #[derive(Clone, Debug)]
