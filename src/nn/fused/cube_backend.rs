@@ -19,7 +19,7 @@ use super::cube_kernels::{
     forward_kernel, grad_kernel_weight_partial_kernel, grad_projected_kernel, grad_query_kernel, grad_support_kernel,
     sum_kernel_weight_partials_kernel,
 };
-use super::extension::{FusedConvBackend, FusedConvGradients, read_indices};
+use super::extension::{CallShape, FusedConvBackend, FusedConvGradients, call_shape, dims2, read_indices};
 
 /// Output rows per block of the kernel-weight gradient's partial sums.
 const ROWS_PER_BLOCK: usize = 64;
@@ -48,12 +48,6 @@ struct CubeInputs {
     problem: CubeProblem,
 }
 
-fn dims2(t: &CubeTensor, what: &str) -> [usize; 2] {
-    let shape = t.meta.shape();
-    assert_eq!(shape.num_dims(), 2, "{what} must be a matrix, got shape {shape:?}");
-    [shape[0], shape[1]]
-}
-
 fn contiguous_f32(t: CubeTensor, what: &str) -> CubeTensor {
     assert_eq!(t.dtype, DType::F32, "the fused convolution's wgpu kernel reads f32 {what}, got {:?}", t.dtype);
     into_contiguous(t)
@@ -75,15 +69,8 @@ fn prepare(
     weights: CubeTensor,
     tanh: bool,
 ) -> CubeInputs {
-    let [m, h] = dims2(&query_terms, "query terms");
-    let [n, h2] = dims2(&support_terms, "support terms");
-    let [n2, o] = dims2(&projected, "projected features");
-    let [m2, k] = dims2(&indices, "indices");
-    let [m3, wk] = dims2(&weights, "weights");
-    assert!(h == h2 && n == n2 && m == m2 && m == m3, "fused conv: inconsistent sizes m = {m}, n = {n}, h = {h}");
-    assert!(wk == k || wk == 1, "fused conv: weights must be [m, k] or [m, 1], got [{m3}, {wk}]");
-    assert_eq!(dims2(&w1, "kernel weight"), [h, o], "the kernel's second weight must be [h = {h}, o = {o}]");
-    assert_eq!(b1.meta.shape().num_elements(), o, "the kernel's second bias must be [o = {o}]");
+    let CallShape { m, n, k, h, o, row_weights } =
+        call_shape(&query_terms, &support_terms, &projected, &w1, &b1, &indices, &weights);
     CubeInputs {
         query_terms: contiguous_f32(query_terms, "query terms"),
         support_terms: contiguous_f32(support_terms, "support terms"),
@@ -92,7 +79,7 @@ fn prepare(
         b1: contiguous_f32(b1, "kernel biases"),
         indices: contiguous_i32(indices),
         weights: contiguous_f32(weights, "weights"),
-        problem: CubeProblem { m, n, k, h, o, row_weights: wk == 1 && k != 1, tanh },
+        problem: CubeProblem { m, n, k, h, o, row_weights, tanh },
     }
 }
 

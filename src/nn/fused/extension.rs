@@ -193,7 +193,7 @@ impl HostData {
     }
 }
 
-fn dims2<T: TensorMetadata>(t: &T, what: &str) -> [usize; 2] {
+pub(super) fn dims2<T: TensorMetadata>(t: &T, what: &str) -> [usize; 2] {
     let shape = t.shape();
     assert_eq!(shape.num_dims(), 2, "{what} must be a matrix, got shape {shape:?}");
     shape.dims::<2>()
@@ -223,14 +223,50 @@ pub(super) fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
     }
 }
 
-fn to_host<B: Backend>(inputs: HostInputs<B>) -> HostData {
-    let [m, h] = dims2(&inputs.query_terms, "query terms");
-    let [n, h2] = dims2(&inputs.support_terms, "support terms");
-    let [n2, o] = dims2(&inputs.projected, "projected features");
-    let [m2, k] = dims2(&inputs.indices, "indices");
-    let [m3, wk] = dims2(&inputs.weights, "weights");
+/// The sizes of one call, with whether the weights are one per row.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct CallShape {
+    pub m: usize,
+    pub n: usize,
+    pub k: usize,
+    pub h: usize,
+    pub o: usize,
+    pub row_weights: bool,
+}
+
+/// Checks the inputs' shapes against each other (see [`FusedConvBackend::fused_edge_conv`]),
+/// on any backend.
+pub(super) fn call_shape(
+    query_terms: &impl TensorMetadata,
+    support_terms: &impl TensorMetadata,
+    projected: &impl TensorMetadata,
+    w1: &impl TensorMetadata,
+    b1: &impl TensorMetadata,
+    indices: &impl TensorMetadata,
+    weights: &impl TensorMetadata,
+) -> CallShape {
+    let [m, h] = dims2(query_terms, "query terms");
+    let [n, h2] = dims2(support_terms, "support terms");
+    let [n2, o] = dims2(projected, "projected features");
+    let [m2, k] = dims2(indices, "indices");
+    let [m3, wk] = dims2(weights, "weights");
     assert!(h == h2 && n == n2 && m == m2 && m == m3, "fused conv: inconsistent sizes m = {m}, n = {n}, h = {h}");
     assert!(wk == k || wk == 1, "fused conv: weights must be [m, k] or [m, 1], got [{m3}, {wk}]");
+    assert_eq!(dims2(w1, "kernel weight"), [h, o], "the kernel's second weight must be [h = {h}, o = {o}]");
+    assert_eq!(b1.shape().num_elements(), o, "the kernel's second bias must be [o = {o}]");
+    CallShape { m, n, k, h, o, row_weights: wk == 1 && k != 1 }
+}
+
+fn to_host<B: Backend>(inputs: HostInputs<B>) -> HostData {
+    let CallShape { m, n, k, h, o, row_weights } = call_shape(
+        &inputs.query_terms,
+        &inputs.support_terms,
+        &inputs.projected,
+        &inputs.w1,
+        &inputs.b1,
+        &inputs.indices,
+        &inputs.weights,
+    );
     HostData {
         query_terms: read_floats::<B>(inputs.query_terms),
         support_terms: read_floats::<B>(inputs.support_terms),
@@ -239,7 +275,7 @@ fn to_host<B: Backend>(inputs: HostInputs<B>) -> HostData {
         b1: read_floats::<B>(inputs.b1),
         indices: read_indices::<B>(inputs.indices, n),
         weights: read_floats::<B>(inputs.weights),
-        row_weights: wk == 1 && k != 1,
+        row_weights,
         activation: if inputs.tanh { EdgeActivation::Tanh } else { EdgeActivation::Relu },
         dims: [m, n, k, h, o],
     }
