@@ -26,6 +26,7 @@ fn quiet() -> TrainOptions {
 
 #[test]
 fn a_resumed_run_matches_an_uninterrupted_one() {
+    let _training = common::training_lock();
     let dir = temp_dir("resume");
     let config = tiny_experiment(&dir, 3, 0.01);
 
@@ -56,6 +57,7 @@ fn a_resumed_run_matches_an_uninterrupted_one() {
 
 #[test]
 fn a_fresh_run_refuses_a_folder_with_checkpoints() {
+    let _training = common::training_lock();
     let dir = temp_dir("refuse");
     let config = tiny_experiment(&dir, 1, 0.01);
     train(&experiment(&config, None, None), &quiet()).unwrap();
@@ -66,6 +68,7 @@ fn a_fresh_run_refuses_a_folder_with_checkpoints() {
 
 #[test]
 fn a_non_finite_loss_stops_and_keeps_the_last_good_checkpoint() {
+    let _training = common::training_lock();
     let dir = temp_dir("nan");
     let good = tiny_experiment(&dir, 1, 0.01);
     train(&experiment(&good, None, None), &quiet()).unwrap();
@@ -125,6 +128,7 @@ fn a_killed_training_process_resumes_from_its_last_checkpoint() {
 
 #[test]
 fn a_cpu_trained_checkpoint_evaluates_the_same_on_every_device() {
+    let _training = common::training_lock();
     let dir = temp_dir("devices");
     let config = tiny_experiment(&dir, 2, 0.01);
     train(&experiment(&config, None, None), &quiet()).unwrap();
@@ -197,6 +201,7 @@ fn the_command_line_tools_write_what_they_promise() {
 
 #[test]
 fn an_augmented_run_resumes_exactly_too() {
+    let _training = common::training_lock();
     let dir = temp_dir("augment");
     let config = tiny_experiment(&dir, 2, 0.01);
     let text = std::fs::read_to_string(&config).unwrap().replace(

@@ -92,3 +92,12 @@ Experiment(
     std::fs::write(&path, text).unwrap();
     path
 }
+
+/// Held by every test that trains in this process. Training seeds the device's random generator
+/// (`Device::seed`) and draws the initial parameters from it; that generator is shared by the
+/// whole process, so two trainings at once on different test threads would interleave their
+/// draws and neither would be reproducible.
+pub fn training_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
