@@ -94,6 +94,7 @@ fn overrides_are_applied_and_saved_with_the_run() {
         epochs: Some(3),
         output: Some(PathBuf::from("/tmp/somewhere")),
         data_root: None,
+        set: vec![],
     };
     let experiment = Experiment::load(&demo(), &overrides).unwrap();
     assert_eq!(experiment.spec().training.epochs, 3);
@@ -140,4 +141,38 @@ fn a_driving_experiment_picks_its_class_map() {
     let err = Experiment::from_source(Path::new("d.ron"), &text(", class_map: Paper7", 19), &Overrides::default()).unwrap_err();
     assert_eq!(err.field(), Some("training.class_weights"));
     assert!(err.to_string().contains("19 weights") && err.to_string().contains("7 classes"), "{err}");
+}
+
+fn with_settings(settings: &[&str]) -> Result<Experiment, ConfigError> {
+    let set = settings.iter().map(|s| s.parse().unwrap()).collect();
+    Experiment::load(&demo(), &Overrides { set, ..Overrides::default() })
+}
+
+#[test]
+fn set_changes_any_field_and_is_recorded() {
+    let experiment = with_settings(&["training.learning_rate=0.002", "neighbors=Knn(k: 5)", "dataset.seed=99"]).unwrap();
+    let spec = experiment.spec();
+    assert_eq!(spec.training.learning_rate, 0.002);
+    assert_eq!(spec.neighbors, pccn::geometry::NeighborWindow::Knn { k: 5 });
+    assert!(matches!(spec.dataset, pccn::config::DatasetSpec::SyntheticRooms { seed: 99, .. }));
+    // The run's experiment.ron holds the values set.
+    let saved = Experiment::from_source(Path::new("experiment.ron"), &experiment.to_ron(), &Overrides::default()).unwrap();
+    assert_eq!(saved.spec(), spec);
+    // An optional field takes a bare value.
+    let experiment = with_settings(&["output=\"runs/elsewhere\""]).unwrap();
+    assert_eq!(experiment.run_dir(), PathBuf::from("runs/elsewhere"));
+}
+
+#[test]
+fn set_with_a_wrong_path_or_type_names_the_path() {
+    let error = with_settings(&["training.learnig_rate=0.002"]).unwrap_err();
+    assert_eq!(error.field(), Some("training.learnig_rate"));
+    let message = error.to_string();
+    assert!(message.contains("no field `learnig_rate`") && message.contains("learning_rate"), "{message}");
+    let error = with_settings(&["training.epochs=\"ten\""]).unwrap_err();
+    assert_eq!(error.field(), Some("training.epochs"));
+    assert!(error.to_string().contains("--set training.epochs=\"ten\""), "{error}");
+    // Set values pass the same checks as written ones.
+    let error = with_settings(&["training.learning_rate=-1.0"]).unwrap_err();
+    assert_eq!(error.field(), Some("training.learning_rate"), "{error}");
 }

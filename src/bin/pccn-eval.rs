@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser};
 use pccn::DeviceChoice;
-use pccn::config::{Experiment, Overrides, find_config};
+use pccn::config::{Experiment, FieldSetting, Overrides, find_config};
 use pccn::data::Split;
 use pccn::eval::{EvalOptions, evaluate_checkpoint};
 use pccn::io::write_atomically;
@@ -48,6 +48,10 @@ struct Cli {
     /// Override the dataset folder.
     #[arg(long)]
     data_root: Option<PathBuf>,
+    /// Set any field of the experiment evaluated, PATH=VALUE with the value in RON:
+    /// --set sampling.eval=Blocks(points:8192).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<FieldSetting>,
     /// Also write the numbers as JSON.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -59,7 +63,7 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let overrides = Overrides { device: cli.device, data_root: cli.data_root, ..Overrides::default() };
+    let overrides = Overrides { device: cli.device, data_root: cli.data_root, set: cli.set, ..Overrides::default() };
     let config = cli.config.as_deref().map(experiment_file).transpose()?;
     let checkpoint = match (cli.checkpoint, &config) {
         (Some(checkpoint), _) => checkpoint,

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser};
 use pccn::DeviceChoice;
-use pccn::config::{Experiment, Overrides, find_config};
+use pccn::config::{Experiment, FieldSetting, Overrides, find_config};
 use pccn::train::{TrainOptions, TrainOutcome, train};
 
 const EXAMPLES: &str = "\
@@ -39,6 +39,11 @@ struct Cli {
     /// Override the dataset folder.
     #[arg(long)]
     data_root: Option<PathBuf>,
+    /// Set any field of the experiment, PATH=VALUE with the value in RON:
+    /// --set training.learning_rate=0.002 --set neighbors=Knn(k:16). Recorded in the run's
+    /// experiment.ron.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<FieldSetting>,
     /// Continue a run: from the latest checkpoint of the run folder, or from the checkpoint given.
     #[arg(long, value_name = "CHECKPOINT", num_args = 0..=1)]
     resume: Option<Option<PathBuf>>,
@@ -55,7 +60,7 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let overrides = Overrides { device: cli.device, epochs: cli.epochs, output: cli.output, data_root: cli.data_root };
+    let overrides = Overrides { device: cli.device, epochs: cli.epochs, output: cli.output, data_root: cli.data_root, set: cli.set };
     let experiment = Experiment::load(&experiment_file(&cli.config)?, &overrides)?;
     if cli.dry_run {
         print!("{}", pccn::data::describe_dataset(&experiment)?);

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::config_error::{ConfigError, Location, locate};
+use super::field_setting::{FieldSetting, set_field};
 use super::spec::{ClassWeights, DatasetSpec, ExperimentFile, LrSchedule, ModelSpec};
 use crate::device::DeviceChoice;
 use crate::geometry::NeighborWindow;
@@ -19,6 +20,8 @@ pub struct Overrides {
     pub output: Option<PathBuf>,
     /// `--data-root`: the dataset folder.
     pub data_root: Option<PathBuf>,
+    /// `--set PATH=VALUE`: any field, applied in order after the others.
+    pub set: Vec<FieldSetting>,
 }
 
 /// An experiment that passed validation; the only kind the trainer accepts.
@@ -40,8 +43,7 @@ impl Experiment {
     /// relative folders (relative to the working directory, like every command-line path).
     pub fn from_source(path: &Path, text: &str, overrides: &Overrides) -> Result<Self, ConfigError> {
         // Optional fields are written bare (`output: "runs/a"`), not as `Some("runs/a")`.
-        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let mut spec: ExperimentFile = options.from_str(text).map_err(|e| ConfigError::Parse {
+        let mut spec: ExperimentFile = ron_options().from_str(text).map_err(|e| ConfigError::Parse {
             at: Location { path: path.to_path_buf(), line_col: Some((e.span.start.line, e.span.start.col)) },
             message: e.code.to_string(),
         })?;
@@ -76,6 +78,32 @@ impl Experiment {
         let text = ron::ser::to_string_pretty(&self.spec, ron::ser::PrettyConfig::new()).expect("experiment serialises");
         format!("// The experiment as run (overrides included), written by pccn.\nExperiment{text}\n")
     }
+}
+
+/// How experiment text is read: optional fields are written bare (`output: "runs/a"`).
+fn ron_options() -> ron::Options {
+    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+}
+
+/// Applies `--set` settings: the experiment written as RON, each value replaced in the text,
+/// and the text parsed again, so a value is checked as if it were written in the file.
+fn apply_settings(spec: &mut ExperimentFile, settings: &[FieldSetting], checker: &Checker) -> Result<(), ConfigError> {
+    if settings.is_empty() {
+        return Ok(());
+    }
+    let mut text = ron::ser::to_string(spec).expect("experiment serialises");
+    for setting in settings {
+        let refused = |message: String| ConfigError::Invalid {
+            at: Location { path: checker.path.to_path_buf(), line_col: None },
+            field: setting.dotted(),
+            message: format!("--set {}={}: {message}", setting.dotted(), setting.value),
+        };
+        text = set_field(&text, setting).map_err(refused)?;
+        // Parse after each one, so an error names the setting that caused it.
+        ron_options().from_str::<ExperimentFile>(&text).map_err(|e| refused(e.code.to_string()))?;
+    }
+    *spec = ron_options().from_str(&text).expect("checked just above");
+    Ok(())
 }
 
 /// Classes of a dataset (S3DIS's 13 for the indoor sets, the SemanticKITTI benchmark's 19).
@@ -113,7 +141,7 @@ fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &Checker) 
             | DatasetSpec::SceneFlow { root, .. } => *root = data_root.clone(),
         }
     }
-    Ok(())
+    apply_settings(spec, &o.set, checker)
 }
 
 struct Checker<'a> {

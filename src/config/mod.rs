@@ -4,12 +4,14 @@
 mod checked;
 mod config_error;
 mod difference;
+mod field_setting;
 mod find;
 mod spec;
 
 pub use checked::{Experiment, Overrides};
 pub use config_error::ConfigError;
 pub use difference::{Difference, first_difference};
+pub use field_setting::FieldSetting;
 pub use find::{CONFIG_DIR, find_config};
 pub use spec::{
     AdamSpec, BackboneSpec, ClassWeights, CropBox, DatasetSpec, DrivingClassMap, ExperimentFile, HorizontalAxis, LrSchedule, ModelSpec, RoomCut, ScanRange, Task,
