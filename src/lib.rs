@@ -36,6 +36,7 @@ pub mod memory;
 pub mod metrics;
 pub mod models;
 pub mod nn;
+pub mod predict;
 pub mod rng;
 pub mod train;
 pub mod viz;

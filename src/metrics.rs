@@ -91,7 +91,7 @@ impl ConfusionMatrix {
     }
 
     /// The segmentation report, with class names.
-    pub fn segmentation_report(&self, names: &[&str]) -> SegmentationReport {
+    pub fn segmentation_report(&self, names: &[impl AsRef<str>]) -> SegmentationReport {
         assert_eq!(names.len(), self.classes, "one name per class");
         SegmentationReport {
             miou: self.mean_iou(),
@@ -101,7 +101,7 @@ impl ConfusionMatrix {
             points: self.counts.iter().sum(),
             classes: (0..self.classes)
                 .map(|c| ClassReport {
-                    name: names[c].to_string(),
+                    name: names[c].as_ref().to_string(),
                     iou: self.iou(c),
                     accuracy: self.recall(c),
                     labelled: self.labelled(c),

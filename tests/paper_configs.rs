@@ -19,6 +19,14 @@ fn config(path: &str) -> PathBuf {
 }
 
 #[test]
+fn the_folder_example_is_valid_and_only_misses_its_data() {
+    match Experiment::load(&config("folder_example.ron"), &Overrides::default()) {
+        Err(ConfigError::MissingData { field, .. }) => assert_eq!(field, "dataset.root"),
+        other => panic!("configs/folder_example.ron: {other:?}"),
+    }
+}
+
+#[test]
 fn the_full_configs_are_valid_and_only_miss_their_data() {
     for name in PAPER_CONFIGS {
         let path = config(&format!("{name}.ron"));

@@ -43,9 +43,13 @@ impl Experiment {
     /// relative folders (relative to the working directory, like every command-line path).
     pub fn from_source(path: &Path, text: &str, overrides: &Overrides) -> Result<Self, ConfigError> {
         // Optional fields are written bare (`output: "runs/a"`), not as `Some("runs/a")`.
-        let mut spec: ExperimentFile = ron_options().from_str(text).map_err(|e| ConfigError::Parse {
+        let mut spec: ExperimentFile = parse_experiment(text).map_err(|e| ConfigError::Parse {
             at: Location { path: path.to_path_buf(), line_col: Some((e.span.start.line, e.span.start.col)) },
-            message: e.code.to_string(),
+            message: if text.contains("Some((") {
+                format!("{}; write optional values bare (`test_area_cut: (axis: Y, train_fraction: 0.5)`), not as `Some((...))`", e.code)
+            } else {
+                e.code.to_string()
+            },
         })?;
         let checker = Checker { path, text };
         apply_overrides(&mut spec, overrides, &checker)?;
@@ -75,14 +79,35 @@ impl Experiment {
 
     /// The experiment as run, overrides included, as RON.
     pub fn to_ron(&self) -> String {
-        let text = ron::ser::to_string_pretty(&self.spec, ron::ser::PrettyConfig::new()).expect("experiment serialises");
+        let text = spec_to_ron(&self.spec, ron::ser::PrettyConfig::new());
         format!("// The experiment as run (overrides included), written by pccn.\nExperiment{text}\n")
     }
 }
 
 /// How experiment text is read: optional fields are written bare (`output: "runs/a"`).
+/// How experiment text is read: optional fields written bare (`output: "runs/a"`), and a dataset
+/// whose payload is its own type written `Folder(root: ...)`, not `Folder((root: ...))`.
 fn ron_options() -> ron::Options {
-    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+    use ron::extensions::Extensions;
+    ron::Options::default().with_default_extension(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES)
+}
+
+/// Parses an experiment. Unwrapping newtype variants also unwraps `Some(...)`, so a struct
+/// written `Some((axis: Y, ...))` (files and saved runs from before) only parses without it:
+/// such text is read the old way when the new one fails. The error is the new way's.
+fn parse_experiment(text: &str) -> Result<ExperimentFile, ron::error::SpannedError> {
+    ron_options().from_str(text).or_else(|error| {
+        let legacy = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        legacy.from_str(text).map_err(|_| error)
+    })
+}
+
+/// The experiment as RON in the layout [`ron_options`] reads (newtype variants unwrapped),
+/// without the `#![enable(...)]` line the serialiser writes for it.
+fn spec_to_ron(spec: &ExperimentFile, layout: ron::ser::PrettyConfig) -> String {
+    let layout = layout.extensions(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES);
+    let text = ron::ser::to_string_pretty(spec, layout).expect("experiment serialises");
+    text.lines().skip_while(|line| line.starts_with("#![")).collect::<Vec<_>>().join("\n")
 }
 
 /// Applies `--set` settings: the experiment written as RON, each value replaced in the text,
@@ -91,7 +116,7 @@ fn apply_settings(spec: &mut ExperimentFile, settings: &[FieldSetting], checker:
     if settings.is_empty() {
         return Ok(());
     }
-    let mut text = ron::ser::to_string(spec).expect("experiment serialises");
+    let mut text = spec_to_ron(spec, ron::ser::PrettyConfig::new().compact_arrays(true).compact_structs(true));
     for setting in settings {
         let refused = |message: String| ConfigError::Invalid {
             at: Location { path: checker.path.to_path_buf(), line_col: None },
@@ -112,6 +137,9 @@ pub(crate) fn dataset_classes(dataset: &DatasetSpec) -> usize {
         DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } => 13,
         DatasetSpec::SemanticKitti { class_map, .. } => class_map.class_map().names.len(),
         DatasetSpec::ModelNet40 { .. } => 40,
+        DatasetSpec::Folder(folder) => folder.classes.len(),
+        // The class folders name them; counted when the shapes are loaded.
+        DatasetSpec::ShapeFolder(_) => 0,
         DatasetSpec::SceneFlow { .. } => 0,
     }
 }
@@ -139,6 +167,8 @@ fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &Checker) 
             | DatasetSpec::SemanticKitti { root, .. }
             | DatasetSpec::ModelNet40 { root, .. }
             | DatasetSpec::SceneFlow { root, .. } => *root = data_root.clone(),
+            DatasetSpec::Folder(folder) => folder.root = data_root.clone(),
+            DatasetSpec::ShapeFolder(shapes) => shapes.root = data_root.clone(),
         }
     }
     apply_settings(spec, &o.set, checker)
@@ -380,6 +410,28 @@ impl Checker<'_> {
                 "one folder per class, each with train/ and test/ holding <class>_NNNN.off",
                 "the Princeton ModelNet site, ModelNet40.zip",
             )
+            }
+            DatasetSpec::Folder(folder) => {
+                if let Some((field, message)) = folder.problems().into_iter().next() {
+                    return Err(self.invalid(&["dataset", field], &format!("dataset.{field}"), message));
+                }
+                self.data_folder(
+                    &folder.root,
+                    |r| ["train", "test"].iter().any(|s| r.join(s).is_dir()) || folder.train.is_some(),
+                    "train/, val/ (optional) and test/ folders of point files (.ply, .las, .laz, .xyz, .txt, .csv, .npy, .bin), or dataset.train/val/test lists",
+                    "your own files: one labelled cloud per file",
+                )
+            }
+            DatasetSpec::ShapeFolder(shapes) => {
+                if let Some((field, message)) = shapes.problems().into_iter().next() {
+                    return Err(self.invalid(&["dataset", field], &format!("dataset.{field}"), message));
+                }
+                self.data_folder(
+                    &shapes.root,
+                    crate::data::ShapeFolderDataset::looks_right,
+                    "train/<class>/ and test/<class>/ (or <class>/train/ and <class>/test/) of point files or .off meshes",
+                    "your own files: one shape per file, one folder per class",
+                )
             }
             DatasetSpec::SceneFlow { root, test, test_pairs, points_per_frame } => {
                 self.require(*points_per_frame >= 64, &["dataset", "points_per_frame"], || {

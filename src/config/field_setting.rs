@@ -45,7 +45,7 @@ impl FromStr for FieldSetting {
 pub(crate) fn set_field(text: &str, setting: &FieldSetting) -> Result<String, String> {
     let mut span = 0..text.len();
     for (depth, key) in setting.path.iter().enumerate() {
-        let fields = fields_of(text, inside_some(text, span.clone()));
+        let fields = fields_in(text, span.clone());
         span = match fields.iter().find(|(name, _)| name == key) {
             Some((_, value)) => value.clone(),
             None => {
@@ -62,13 +62,21 @@ pub(crate) fn set_field(text: &str, setting: &FieldSetting) -> Result<String, St
     Ok(format!("{}{}{}", &text[..span.start], setting.value, &text[span.end..]))
 }
 
-/// The value inside `Some(...)`, for an optional field that holds one.
-fn inside_some(text: &str, span: Range<usize>) -> Range<usize> {
-    let value = &text[span.clone()];
-    match value.strip_prefix("Some(").and_then(|inner| inner.strip_suffix(')')) {
-        Some(inner) => span.start + 5..span.start + 5 + inner.len(),
-        None => span,
+/// The fields of the value at `span`, looking through wrappers that hold one value
+/// (`Some((a: 1))`, `Some(Knn(k: 5))`).
+fn fields_in(text: &str, span: Range<usize>) -> Vec<(String, Range<usize>)> {
+    let fields = fields_of(text, span.clone());
+    if !fields.is_empty() {
+        return fields;
     }
+    let bytes = text.as_bytes();
+    let Some(open) = (span.start..span.end).find(|&i| matches!(bytes[i], b'(' | b'[' | b'{' | b'"')) else { return fields };
+    if bytes[open] != b'(' {
+        return fields;
+    }
+    let start = (open + 1..span.end).find(|&i| !bytes[i].is_ascii_whitespace()).unwrap_or(span.end);
+    let inner = start..value_end(bytes, start, span.end);
+    if inner.is_empty() || inner == span { fields } else { fields_in(text, inner) }
 }
 
 /// The fields written directly inside the value at `span` (`(a: 1, b: X(c: 2))` gives `a`
@@ -155,7 +163,7 @@ mod tests {
         text.parse().unwrap()
     }
 
-    const TEXT: &str = "(\n    name: \"a,(b\",\n    dataset: S3dis(\n        root: \"data\",\n        val_rooms: [\"x\", \"y\"],\n    ),\n    training: (\n        epochs: 2,\n        learning_rate: 0.1,\n    ),\n    neighbors: Knn(k: 8),\n    crop: Some((low: 1, high: 2)),\n)";
+    const TEXT: &str = "(\n    name: \"a,(b\",\n    dataset: S3dis(\n        root: \"data\",\n        val_rooms: [\"x\", \"y\"],\n    ),\n    training: (\n        epochs: 2,\n        learning_rate: 0.1,\n    ),\n    neighbors: Knn(k: 8),\n    crop: Some((low: 1, high: 2)),\n    window: Some(Knn(k: 3)),\n)";
 
     #[test]
     fn replaces_nested_and_enum_fields() {
@@ -169,6 +177,8 @@ mod tests {
         assert!(out.contains("neighbors: Knn(k: 50),"), "{out}");
         let out = set_field(TEXT, &setting("crop.high=3")).unwrap();
         assert!(out.contains("crop: Some((low: 1, high: 3)),"), "{out}");
+        let out = set_field(TEXT, &setting("window.k=4")).unwrap();
+        assert!(out.contains("window: Some(Knn(k: 4)),"), "{out}");
         let out = set_field(TEXT, &setting("dataset.val_rooms=[]")).unwrap();
         assert!(out.contains("val_rooms: [],"), "{out}");
     }

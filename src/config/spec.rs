@@ -129,6 +129,12 @@ pub enum DatasetSpec {
         #[serde(default = "one")]
         test_samples: usize,
     },
+    /// The user's own labelled point files: `ROOT/train`, `ROOT/val`, `ROOT/test`, written
+    /// `Folder(root: "...", features: [Xyz, Rgb], classes: ["ground", ...])`.
+    Folder(crate::data::FolderDataset),
+    /// The user's own shapes for classification: a folder per class under `train/` and
+    /// `test/`, written `ShapeFolder(root: "...", points: 1024)`.
+    ShapeFolder(crate::data::ShapeFolderDataset),
     /// Scene flow pairs as preprocessed by HPLFlowNet, `<id>/pc1.npy` and `pc2.npy`.
     SceneFlow {
         /// The folder holding one subfolder per pair (HPLFlowNet's `train`).
@@ -543,9 +549,9 @@ impl DatasetSpec {
     /// The task the dataset's labels are for.
     pub fn task(&self) -> Task {
         match self {
-            DatasetSpec::ModelNet40 { .. } => Task::Classification,
+            DatasetSpec::ModelNet40 { .. } | DatasetSpec::ShapeFolder(_) => Task::Classification,
             DatasetSpec::SceneFlow { .. } => Task::Flow,
-            _ => Task::Segmentation,
+            DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) => Task::Segmentation,
         }
     }
 }

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use super::folder_dataset::FolderCloud;
+use super::point_recipe::{PointRecipe, RawPoints};
 use super::s3dis::S3disRoom;
 use super::s3dis_cache::read_s3dis_room_cached;
 use super::segmentation_batch::SegmentationCloud;
@@ -39,6 +41,8 @@ pub enum CloudSource {
         /// Only one side of the room cut across an axis: `(cut, the low (training) side)`.
         part: Option<(RoomCut, bool)>,
     },
+    /// A file of a folder dataset.
+    File(FolderCloud),
     /// A SemanticKITTI scan and its labels.
     LidarScan {
         /// `velodyne/NNNNNN.bin`
@@ -81,8 +85,9 @@ impl CloudSource {
             CloudSource::LidarScan { velodyne, label, class_map, crop } => {
                 let scan = read_scan(velodyne, Some(label))?;
                 let labels = class_map.class_map().apply(scan.semantic.as_deref().unwrap_or(&[]));
-                scan_cloud(&scan.points, labels, crop.as_ref())
+                scan_cloud(&scan.points, labels, *crop)
             }
+            CloudSource::File(file) => file.read(name)?,
         };
         cloud.name = name.to_string();
         if cloud.is_empty() {
@@ -90,6 +95,7 @@ impl CloudSource {
                 CloudSource::GeneratedRoom { .. } => (PathBuf::from(name), "the generated room holds no point"),
                 CloudSource::S3disRoom { room, .. } => (room.clone(), "holds no point (on this side of the cut)"),
                 CloudSource::LidarScan { velodyne, .. } => (velodyne.clone(), "holds no point (inside the crop)"),
+                CloudSource::File(file) => (file.path.clone(), "holds no point (inside the crop)"),
             };
             return Err(PccnError::format(file, why));
         }
@@ -128,40 +134,19 @@ fn cut_room(room: S3disRoom, cut: &RoomCut, low_side: bool) -> S3disRoom {
 /// A room as the network sees it: features `x - cx, y - cy, z - z_min, r, g, b` with the
 /// origin at the centre of the room's floor.
 fn s3dis_cloud(room: S3disRoom) -> SegmentationCloud {
-    let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for p in room.positions.chunks_exact(3) {
-        for a in 0..3 {
-            min[a] = min[a].min(p[a]);
-            max[a] = max[a].max(p[a]);
-        }
-    }
-    let origin = [(min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0, min[2]];
-    let features = room
-        .positions
-        .chunks_exact(3)
-        .zip(room.colours.chunks_exact(3))
-        .flat_map(|(p, c)| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2], c[0], c[1], c[2]])
-        .collect();
-    SegmentationCloud {
-        name: room.name.replace('/', "_"),
-        positions: room.positions,
-        features,
-        feature_dim: S3DIS_FEATURES,
-        xyz_feature_origin: Some(origin),
-        labels: room.labels,
-    }
+    let points = RawPoints { positions: &room.positions, colours: Some(&room.colours), intensity: None };
+    let mut cloud = PointRecipe::indoor().cloud(&room.name.replace('/', "_"), &points, room.labels);
+    debug_assert_eq!(cloud.feature_dim, S3DIS_FEATURES);
+    cloud.xyz_feature_origin = cloud.xyz_feature_origin.or(Some([0.0; 3]));
+    cloud
 }
 
 /// A lidar scan (`[n, 4]` x, y, z, intensity) as the network sees it, inside `crop`.
-fn scan_cloud(scan: &[f32], labels: Vec<u32>, crop: Option<&CropBox>) -> SegmentationCloud {
-    let keep = |p: &[f32]| crop.is_none_or(|c| c.contains(&p[..3]));
-    let kept: Vec<usize> = scan.chunks_exact(4).enumerate().filter(|(_, p)| keep(p)).map(|(i, _)| i).collect();
-    SegmentationCloud {
-        name: String::new(),
-        positions: kept.iter().flat_map(|&i| scan[i * 4..i * 4 + 3].iter().copied()).collect(),
-        features: kept.iter().flat_map(|&i| scan[i * 4..i * 4 + 4].iter().copied()).collect(),
-        feature_dim: SCAN_FEATURES,
-        xyz_feature_origin: Some([0.0; 3]),
-        labels: kept.iter().map(|&i| labels[i]).collect(),
-    }
+fn scan_cloud(scan: &[f32], labels: Vec<u32>, crop: Option<CropBox>) -> SegmentationCloud {
+    let positions: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let intensity: Vec<f32> = scan.chunks_exact(4).map(|p| p[3]).collect();
+    let points = RawPoints { positions: &positions, colours: None, intensity: Some(&intensity) };
+    let cloud = PointRecipe::lidar(crop).cloud("", &points, labels);
+    debug_assert_eq!(cloud.feature_dim, SCAN_FEATURES);
+    cloud
 }

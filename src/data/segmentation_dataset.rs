@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::cloud_index::{CloudIndex, IndexRequest, file_fingerprint, histogram_of};
 use super::cloud_source::{CloudEntry, CloudSource, S3DIS_FEATURES, SCAN_FEATURES};
+use super::folder_dataset::cloud_name;
 use super::indoor_classes::INDOOR_CLASSES;
 use super::s3dis::room_name;
 use super::s3dis_cache::source_fingerprint;
@@ -24,7 +25,7 @@ pub struct SegmentationDataset {
     /// Test clouds.
     pub test: Vec<CloudEntry>,
     /// Class names, in label order.
-    pub class_names: Vec<&'static str>,
+    pub class_names: Vec<String>,
     /// Features per point.
     pub feature_dim: usize,
 }
@@ -70,7 +71,7 @@ pub fn list_segmentation(experiment: &Experiment) -> Result<SegmentationDataset>
                 train: split(base, *train_rooms)?,
                 val: split(base + 1, *val_rooms)?,
                 test: split(base + 2, *test_rooms)?,
-                class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect(),
+                class_names: INDOOR_CLASSES.iter().map(|c| c.name.to_string()).collect(),
                 feature_dim: ROOM_FEATURES,
             })
         }
@@ -123,7 +124,7 @@ pub fn list_segmentation(experiment: &Experiment) -> Result<SegmentationDataset>
                 train: entries(&mut index, train, fingerprint, classes)?,
                 val: entries(&mut index, val, fingerprint, classes)?,
                 test: entries(&mut index, test, fingerprint, classes)?,
-                class_names: INDOOR_CLASSES.iter().map(|c| c.name).collect(),
+                class_names: INDOOR_CLASSES.iter().map(|c| c.name.to_string()).collect(),
                 feature_dim: S3DIS_FEATURES,
             })
         }
@@ -155,16 +156,30 @@ pub fn list_segmentation(experiment: &Experiment) -> Result<SegmentationDataset>
                 splits.push(entries(&mut index, sources, fingerprint, classes)?);
             }
             let [train, val, test] = <[Vec<CloudEntry>; 3]>::try_from(splits).expect("three splits");
-            Ok(SegmentationDataset { train, val, test, class_names: class_map.class_map().names.clone(), feature_dim: SCAN_FEATURES })
+            Ok(SegmentationDataset { train, val, test, class_names: class_map.class_map().names.iter().map(|n| n.to_string()).collect(), feature_dim: SCAN_FEATURES })
         }
-        other => Err(PccnError::Unsupported(format!(
-            "{}: {} is a {} dataset, not a segmentation dataset",
+        DatasetSpec::Folder(folder) => {
+            let mut index = folder.open_index();
+            let mut splits = Vec::new();
+            for split in ["train", "val", "test"] {
+                let sources = folder
+                    .files(split)?
+                    .into_iter()
+                    .map(|path| (cloud_name(&folder.root, &path), CloudSource::File(folder.cloud(path))))
+                    .collect();
+                let fingerprint = |source: &CloudSource| match source {
+                    CloudSource::File(file) => file.fingerprint(),
+                    _ => Ok(0),
+                };
+                splits.push(entries(&mut index, sources, fingerprint, classes)?);
+            }
+            let [train, val, test] = <[Vec<CloudEntry>; 3]>::try_from(splits).expect("three splits");
+            Ok(SegmentationDataset { train, val, test, class_names: folder.classes.clone(), feature_dim: folder.recipe().feature_dim() })
+        }
+        DatasetSpec::ModelNet40 { .. } | DatasetSpec::ShapeFolder(_) | DatasetSpec::SceneFlow { .. } => Err(PccnError::Unsupported(format!(
+            "{}: a {} dataset is not a segmentation dataset",
             experiment.path().display(),
-            match other {
-                DatasetSpec::ModelNet40 { .. } => "ModelNet40",
-                _ => "scene flow",
-            },
-            other.task()
+            experiment.spec().dataset.task()
         ))),
     }
 }
@@ -182,6 +197,7 @@ fn entries(
             CloudSource::GeneratedRoom { .. } => name.clone(),
             CloudSource::S3disRoom { room, part, .. } => format!("{}{}", absolute(room).display(), part.map_or("", |(_, low)| if low { "#train" } else { "#test" })),
             CloudSource::LidarScan { velodyne, .. } => absolute(velodyne).display().to_string(),
+            CloudSource::File(file) => absolute(&file.path).display().to_string(),
         };
         let count = move || -> Result<(u64, Vec<u64>)> {
             let cloud = source.read(name)?;

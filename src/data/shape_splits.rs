@@ -54,16 +54,31 @@ fn as_cloud(shape: ClassifiedCloud, sampling: usize) -> SegmentationCloud {
 /// Loads the experiment's ModelNet folder: `train_samples` samplings of every training mesh,
 /// `test_samples` of every test mesh.
 pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
-    let DatasetSpec::ModelNet40 { root, also, points, train_samples, test_samples } = &experiment.spec().dataset else {
-        return Err(PccnError::Unsupported(format!("{}: not a ModelNet experiment", experiment.path().display())));
-    };
     let seed = experiment.spec().training.seed;
+    let (root, train_samples, test_samples) = match &experiment.spec().dataset {
+        DatasetSpec::ModelNet40 { root, train_samples, test_samples, .. } => (root, train_samples, test_samples),
+        DatasetSpec::ShapeFolder(shapes) => (&shapes.root, &shapes.train_samples, &shapes.test_samples),
+        DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) | DatasetSpec::SceneFlow { .. } => {
+            return Err(PccnError::Unsupported(format!("{}: not a shape-classification experiment", experiment.path().display())));
+        }
+    };
+    let load_one = |split: &str, seed: u64| -> Result<super::ModelNetSplit> {
+        match &experiment.spec().dataset {
+            DatasetSpec::ModelNet40 { root, also, points, .. } => {
+                let folders: Vec<&std::path::Path> = std::iter::once(root.as_path()).chain(also.iter().map(|p| p.as_path())).collect();
+                load_modelnet_folders(&folders, split, *points, seed)
+            }
+            DatasetSpec::ShapeFolder(shapes) => shapes.load(split, seed),
+            DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) | DatasetSpec::SceneFlow { .. } => {
+                Err(PccnError::Unsupported("not a shape-classification experiment".to_string()))
+            }
+        }
+    };
     let load = |split: &str, samples: usize, salt: u64| -> Result<(Vec<SegmentationCloud>, Vec<String>)> {
         let mut clouds = Vec::new();
         let mut names = Vec::new();
         for s in 0..samples {
-            let folders: Vec<&std::path::Path> = std::iter::once(root.as_path()).chain(also.iter().map(|p| p.as_path())).collect();
-            let loaded = load_modelnet_folders(&folders, split, *points, seed ^ salt ^ (s as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))?;
+            let loaded = load_one(split, seed ^ salt ^ (s as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))?;
             names = loaded.class_names;
             clouds.extend(loaded.clouds.into_iter().map(|c| as_cloud(c, s)));
         }
@@ -72,7 +87,7 @@ pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
     let (train, class_names) = load("train", *train_samples, 1)?;
     let (test, _) = load("test", *test_samples, 2)?;
     if train.is_empty() || test.is_empty() {
-        return Err(PccnError::format(root, "needs meshes in both <class>/train and <class>/test"));
+        return Err(PccnError::format(root, "needs shapes in both the train and the test split"));
     }
     Ok(ShapeSplits { train, test, class_names })
 }

@@ -30,10 +30,11 @@ pub enum Split {
 pub fn describe_dataset(experiment: &Experiment) -> Result<String> {
     let header = format!("{}: {}\n", experiment.path().display(), experiment.spec().name);
     let body = match &experiment.spec().dataset {
-        DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } => {
+        DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) => {
             describe_segmentation(&list_segmentation(experiment)?)
         }
         DatasetSpec::ModelNet40 { root, .. } => describe_modelnet(root)?,
+        DatasetSpec::ShapeFolder(shapes) => shapes.describe()?,
         DatasetSpec::SceneFlow { root, .. } => describe_scene_flow(root)?,
     };
     Ok(header + &body)
@@ -50,8 +51,8 @@ fn describe_segmentation(dataset: &SegmentationDataset) -> String {
     out
 }
 
-fn histogram_lines(names: &[&str], counts: &[u64], ignored: Option<u64>) -> String {
-    let mut out: String = names.iter().zip(counts).map(|(name, count)| format!("  {name:<14} {count}\n")).collect();
+fn histogram_lines(names: &[impl AsRef<str>], counts: &[u64], ignored: Option<u64>) -> String {
+    let mut out: String = names.iter().zip(counts).map(|(name, count)| format!("  {:<14} {count}\n", name.as_ref())).collect();
     if let Some(ignored) = ignored {
         out += &format!("  {:<14} {ignored}\n", "(ignored)");
     }

@@ -7,12 +7,12 @@ use serde::Serialize;
 use super::classification::{ClassificationReport, predict_classes};
 use super::flow::{flow_metrics, predict_flow, save_flow_predictions};
 use super::segmentation::{PictureStyle, evaluate_segmentation, save_cloud_predictions};
-use crate::config::{DatasetSpec, Experiment, Overrides, Task};
+use super::trained_model::TrainedRun;
+use crate::config::{Overrides, Task};
 use crate::data::{FlowSample, Split, cloud_neighborhoods, list_segmentation, load_flow, load_shapes};
 use crate::error::{PccnError, Result};
 use crate::metrics::{FlowReport, SegmentationReport};
-use crate::models::{build_classifier, build_flow_model, build_segmentation_model, model_grid};
-use crate::train::Checkpoint;
+use crate::models::{build_flow_model, model_grid};
 
 /// The metrics of one task.
 #[derive(Clone, Debug, Serialize)]
@@ -153,33 +153,19 @@ impl CheckpointEvaluation {
 /// Loads `checkpoint` (a run folder, a checkpoint folder or a file in one), predicts the split
 /// of its experiment (or of `options.config`, when given) and scores it.
 pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<CheckpointEvaluation> {
-    let checkpoint = Checkpoint::open(checkpoint)?;
-    let overrides = &options.overrides;
+    let run = TrainedRun::open(checkpoint, options.config.as_deref(), &options.overrides)?;
+    let (checkpoint, experiment) = (&run.checkpoint, &run.experiment);
     let split = options.split;
-    let experiment = match &options.config {
-        Some(path) => Experiment::load(path, overrides)?,
-        None => Experiment::from_source(&checkpoint.dir.join("state.json"), &checkpoint.state.experiment, overrides)?,
-    };
     let spec = experiment.spec();
     let device = spec.device.device();
     let batch_size = spec.training.batch_size;
     let (examples, parameters, report, predictions) = match spec.model.task() {
         Task::Segmentation => {
-            let dataset = list_segmentation(&experiment)?;
+            let dataset = list_segmentation(experiment)?;
             let entries = dataset.get(split);
-            // A 3D-FCN + PCCN's weights all come from its checkpoint: do not read init_from again.
-            let mut model_spec = spec.model.clone();
-            if let crate::config::ModelSpec::FcnPccn { init_from, .. } = &mut model_spec {
-                *init_from = None;
-            }
-            let model = build_segmentation_model(&model_spec, dataset.feature_dim, experiment.classes(), &device)?;
-            let model = checkpoint.load_model(model)?;
+            let model = run.segmentation_network(&device)?;
             let grid = model_grid(&spec.model);
-            let style = match spec.dataset {
-                DatasetSpec::SemanticKitti { class_map: crate::config::DrivingClassMap::Paper7, .. } => PictureStyle::DrivingPaper7,
-                DatasetSpec::SemanticKitti { .. } => PictureStyle::Driving,
-                _ => PictureStyle::Indoor,
-            };
+            let style = PictureStyle::of_dataset(&spec.dataset);
             let mut kept = Vec::new();
             let matrix = evaluate_segmentation(
                 &model,
@@ -204,17 +190,16 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             (entries.len(), burn::module::Module::num_params(&model), report, Predictions::Segmentation { kept })
         }
         Task::Classification => {
-            let splits = load_shapes(&experiment)?;
+            let splits = load_shapes(experiment)?;
             let shapes = splits.get(split).to_vec();
             let neighborhoods = cloud_neighborhoods(&shapes, spec.neighbors)?;
-            let model = build_classifier(&spec.model, crate::data::SHAPE_FEATURES, splits.class_names.len(), &device)?;
-            let model = checkpoint.load_model(model)?;
+            let model = run.classifier(splits.class_names.len(), &device)?;
             let predicted = predict_classes(&model, &shapes, &neighborhoods, batch_size, &device);
             let report = Report::Classification(ClassificationReport::new(&shapes, &predicted, &splits.class_names));
             (shapes.len(), burn::module::Module::num_params(&model), report, Predictions::Classification)
         }
         Task::Flow => {
-            let splits = load_flow(&experiment)?;
+            let splits = load_flow(experiment)?;
             let pairs = splits.get(split).to_vec();
             let model = checkpoint.load_model(build_flow_model(&spec.model, &device)?)?;
             let grid = model_grid(&spec.model).expect("a flow network reads a grid");

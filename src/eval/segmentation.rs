@@ -41,7 +41,11 @@ fn neighborhood_of(cloud: &SegmentationCloud, window: NeighborWindow) -> Result<
 
 /// Reads `entry` and plans how `eval` runs the network over it.
 pub fn plan_cloud(entry: &CloudEntry, eval: &EvalSpec, window: NeighborWindow) -> Result<PlannedCloud> {
-    let cloud = entry.read()?;
+    plan_read_cloud(entry.read()?, eval, window)
+}
+
+/// Plans how `eval` runs the network over a cloud already read.
+pub fn plan_read_cloud(cloud: SegmentationCloud, eval: &EvalSpec, window: NeighborWindow) -> Result<PlannedCloud> {
     let plan = match *eval {
         EvalSpec::EveryPoint => Plan::Whole(neighborhood_of(&cloud, window)?),
         EvalSpec::Blocks { points } => {
@@ -160,6 +164,35 @@ pub enum PictureStyle {
     Driving,
     /// The paper's 7 driving classes, coloured apart; also `<name>.bev.png`.
     DrivingPaper7,
+    /// A folder dataset's classes: 20 distinct colours, PLY files only.
+    Distinct,
+}
+
+impl PictureStyle {
+    /// The style of a segmentation dataset's predictions.
+    pub fn of_dataset(dataset: &crate::config::DatasetSpec) -> Self {
+        use crate::config::{DatasetSpec, DrivingClassMap};
+        match dataset {
+            DatasetSpec::SemanticKitti { class_map: DrivingClassMap::Paper7, .. } => PictureStyle::DrivingPaper7,
+            DatasetSpec::SemanticKitti { class_map: DrivingClassMap::SemanticKitti19, .. } => PictureStyle::Driving,
+            DatasetSpec::Folder(_) => PictureStyle::Distinct,
+            DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::ModelNet40 { .. } | DatasetSpec::ShapeFolder(_) | DatasetSpec::SceneFlow { .. } => PictureStyle::Indoor,
+        }
+    }
+
+    /// The colour of class `c` (white for the ignore label and unknown classes).
+    pub fn colour(self, c: u32) -> [u8; 3] {
+        match self {
+            PictureStyle::Indoor => INDOOR_CLASSES.get(c as usize).map_or([255, 255, 255], |k| k.colour),
+            PictureStyle::Driving | PictureStyle::Distinct => crate::viz::class_palette(c),
+            PictureStyle::DrivingPaper7 => crate::viz::paper_7_palette(c),
+        }
+    }
+
+    /// Whether prediction files include a bird's-eye-view picture.
+    fn bird_eye_view(self) -> bool {
+        matches!(self, PictureStyle::Driving | PictureStyle::DrivingPaper7)
+    }
 }
 
 /// Writes, for one cloud, `<name>.pred.npy` and `<name>.labels.npy` (int64 `[n]`) and three
@@ -168,11 +201,7 @@ pub enum PictureStyle {
 /// bird's-eye-view picture `<name>.bev.png`.
 pub fn save_cloud_predictions(dir: &Path, cloud: &SegmentationCloud, predicted: &[u32], style: PictureStyle) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
-    let colour = |c: u32| match style {
-        PictureStyle::Indoor => INDOOR_CLASSES.get(c as usize).map_or([255, 255, 255], |k| k.colour),
-        PictureStyle::Driving => crate::viz::class_palette(c),
-        PictureStyle::DrivingPaper7 => crate::viz::paper_7_palette(c),
-    };
+    let colour = |c: u32| style.colour(c);
     let (positions, labels) = (&cloud.positions, &cloud.labels);
     let n = labels.len();
     let as_i64 = |v: &[u32]| v.iter().map(|&x| x as i64).collect::<Vec<_>>();
@@ -184,7 +213,7 @@ pub fn save_cloud_predictions(dir: &Path, cloud: &SegmentationCloud, predicted: 
     write_ply(&dir.join(format!("{}.gt.ply", cloud.name)), positions, &gt)?;
     write_ply(&dir.join(format!("{}.pred.ply", cloud.name)), positions, &pred)?;
     write_ply(&dir.join(format!("{}.errors.ply", cloud.name)), positions, &errors)?;
-    if style != PictureStyle::Indoor {
+    if style.bird_eye_view() {
         let picture = crate::viz::segmentation_figure(positions, labels, predicted, &colour, Some(crate::data::IGNORE_LABEL), 1200);
         crate::viz::write_png(&dir.join(format!("{}.bev.png", cloud.name)), &picture)?;
     }

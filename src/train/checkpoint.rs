@@ -91,6 +91,10 @@ pub struct TrainingState {
     /// The points those batches covered.
     #[serde(default)]
     pub partial_points: usize,
+    /// The classes the network predicts, in output order (empty for flow, and in checkpoints
+    /// written before they were saved).
+    #[serde(default)]
+    pub class_names: Vec<String>,
 }
 
 /// The seed of epoch `epoch`'s data order.

@@ -69,6 +69,10 @@ impl TrainingTask for ClassificationTask<'_> {
         Ok(None)
     }
 
+    fn class_names(&self) -> Vec<String> {
+        self.splits.class_names.clone()
+    }
+
     fn describe(&self) -> String {
         format!("{} training shapes in {} classes", self.splits.train.len(), self.splits.class_names.len())
     }

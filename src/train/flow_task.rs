@@ -91,6 +91,10 @@ impl TrainingTask for FlowTask<'_> {
         Ok(None)
     }
 
+    fn class_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+
     fn describe(&self) -> String {
         format!("{} training pairs", self.splits.train.len())
     }

@@ -116,6 +116,7 @@ mod tests {
             batches_done,
             partial_loss_sum: 0.0,
             partial_points: 0,
+            class_names: vec![],
         };
         std::fs::write(dir.join("state.json"), serde_json::to_string(&state).unwrap()).unwrap();
     }

@@ -133,6 +133,10 @@ impl TrainingTask for SegmentationTask<'_> {
         }))
     }
 
+    fn class_names(&self) -> Vec<String> {
+        self.dataset.class_names.clone()
+    }
+
     fn describe(&self) -> String {
         let points = |entries: &[crate::data::CloudEntry]| entries.iter().map(|e| e.points).sum::<u64>();
         format!(

@@ -42,6 +42,10 @@ pub trait TrainingTask: Sync {
     /// `None` when the experiment has no validation split.
     fn validate(&self, model: &Self::Model, device: &Device) -> Result<Option<Validation>>;
 
+    /// The names of the classes the network predicts, in output order (empty for flow); saved
+    /// with every checkpoint so that prediction needs no dataset.
+    fn class_names(&self) -> Vec<String>;
+
     /// One line on the data, for the start of training.
     fn describe(&self) -> String;
 }

@@ -135,6 +135,7 @@ fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T
         batches_done: 0,
         partial_loss_sum: 0.0,
         partial_points: 0,
+        class_names: task.class_names(),
     };
     let mut last_checkpoint = None;
     if let Some(from) = &options.resume {

@@ -1,0 +1,119 @@
+//! `pccn-predict --checkpoint PATH --input FILE_OR_DIR...`: run a trained network on your own
+//! point files (PLY, LAS/LAZ, XYZ/TXT/CSV, .npy, KITTI .bin).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{CommandFactory, Parser, ValueEnum};
+use pccn::DeviceChoice;
+use pccn::config::Overrides;
+use pccn::io::{PointFormat, ReadOptions, write_atomically};
+use pccn::predict::{PredictOptions, PredictReport, predict_files};
+
+const EXAMPLES: &str = "\
+Examples:
+  pccn-predict --checkpoint checkpoints/demo --input scan.ply              writes predictions/scan.pred.ply
+  pccn-predict --checkpoint checkpoints/driving --input scans/ --output labelled/
+  pccn-predict --checkpoint checkpoints/s3dis --input room.las              also writes room.pred.las
+  pccn-predict --checkpoint RUN --input cloud.npy --columns x,y,z,red,green,blue
+  pccn-predict --checkpoint checkpoints/modelnet40 --input chair.ply        prints the top 5 classes";
+
+/// A format named on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum FormatArg {
+    Ply,
+    Las,
+    Text,
+    Npy,
+    Bin,
+}
+
+#[derive(Parser)]
+#[command(name = "pccn-predict", version, about = "Label (or classify) your own point files with a trained network", after_help = EXAMPLES)]
+struct Cli {
+    /// A run folder (its best checkpoint, else its latest), a checkpoint folder, or a file in one.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Point files, or folders of them (.ply .las .laz .xyz .txt .csv .pts .npy .bin).
+    #[arg(long, required = true, num_args = 1..)]
+    input: Vec<PathBuf>,
+    /// Where <stem>.pred.ply (and <stem>.pred.las for LAS input) are written.
+    #[arg(long, default_value = "predictions")]
+    output: PathBuf,
+    /// Run on this device instead of the experiment's.
+    #[arg(long, value_enum)]
+    device: Option<DeviceChoice>,
+    /// Read every input as this format, whatever its extension.
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
+    /// Column names of .npy arrays and header-less text files, e.g. x,y,z,intensity.
+    #[arg(long, value_delimiter = ',')]
+    columns: Option<Vec<String>>,
+    /// Per file: points per predicted class (or the top classes) and the time taken, as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Classes listed per shape by a classifier.
+    #[arg(long, default_value_t = 5)]
+    top: usize,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let format = cli.format.map(|f| match f {
+        FormatArg::Ply => PointFormat::Ply,
+        FormatArg::Las => PointFormat::Las,
+        FormatArg::Text => PointFormat::Text,
+        FormatArg::Npy => PointFormat::Npy,
+        FormatArg::Bin => PointFormat::KittiBin,
+    });
+    let options = PredictOptions {
+        checkpoint: cli.checkpoint,
+        inputs: cli.input,
+        output: cli.output,
+        overrides: Overrides { device: cli.device, ..Overrides::default() },
+        read: ReadOptions { format, columns: cli.columns },
+        top: cli.top,
+        quiet: cli.quiet,
+    };
+    let started = std::time::Instant::now();
+    let report = predict_files(&options)?;
+    print_report(&report);
+    let peak = pccn::memory::peak_resident_bytes().map_or(String::new(), |b| format!(", peak memory {:.0} MB", b as f64 / 1e6));
+    println!("{} file(s) in {:.1} s{peak}", report.files.len(), started.elapsed().as_secs_f64());
+    if let Some(path) = &cli.json {
+        write_atomically(path, serde_json::to_string_pretty(&report)?.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn print_report(report: &PredictReport) {
+    println!("{} ({}), trained on {}", report.checkpoint, report.experiment, report.features);
+    for file in &report.files {
+        if file.top.is_empty() {
+            let classes: Vec<String> = file.classes.iter().map(|(name, n)| format!("{name} {n}")).collect();
+            println!("{}: {} points in {:.2} s -> {}", file.input, file.points, file.seconds, file.outputs.join(", "));
+            println!("  {}", classes.join(", "));
+        } else {
+            println!("{}: {} ({:.1}%)", file.input, file.top[0].class, 100.0 * file.top[0].score);
+            for score in &file.top {
+                println!("  {:<16} {:.4}", score.class, score.score);
+            }
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    if std::env::args_os().len() <= 1 {
+        eprintln!("{}\n\n{EXAMPLES}\n\nEvery option: pccn-predict --help", Cli::command().render_usage());
+        return ExitCode::from(2);
+    }
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("pccn-predict: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

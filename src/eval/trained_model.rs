@@ -1,0 +1,93 @@
+//! A checkpoint and the experiment it was trained with, and its network rebuilt from them:
+//! shared by `pccn-eval` and `pccn-predict`. Nothing here reads the dataset.
+
+use std::path::Path;
+
+use burn::tensor::Device;
+
+use crate::config::{Experiment, ModelSpec, Overrides};
+use crate::data::PointRecipe;
+use crate::error::{PccnError, Result};
+use crate::models::{SegmentationNet, ShapeClassifier, build_classifier, build_segmentation_model};
+use crate::train::Checkpoint;
+
+/// A checkpoint opened with its experiment.
+pub struct TrainedRun {
+    /// The checkpoint.
+    pub checkpoint: Checkpoint,
+    /// The experiment saved with it (or the one given instead), overrides applied.
+    pub experiment: Experiment,
+}
+
+impl TrainedRun {
+    /// Opens `checkpoint` (a run folder, a checkpoint folder or a file in one) with the
+    /// experiment saved in it, or with `config` when given.
+    pub fn open(checkpoint: &Path, config: Option<&Path>, overrides: &Overrides) -> Result<Self> {
+        let checkpoint = Checkpoint::open(checkpoint)?;
+        let experiment = match config {
+            Some(path) => Experiment::load(path, overrides)?,
+            None => Experiment::from_source(&checkpoint.dir.join("state.json"), &checkpoint.state.experiment, overrides)?,
+        };
+        Ok(TrainedRun { checkpoint, experiment })
+    }
+
+    /// The class names in output order: saved with the checkpoint, else the dataset's fixed
+    /// names, else `class 0`, `class 1`, ...
+    pub fn class_names(&self) -> Vec<String> {
+        if !self.checkpoint.state.class_names.is_empty() {
+            return self.checkpoint.state.class_names.clone();
+        }
+        let classes = self.experiment.classes();
+        match &self.experiment.spec().dataset {
+            crate::config::DatasetSpec::SyntheticRooms { .. } | crate::config::DatasetSpec::S3dis { .. } => {
+                crate::data::INDOOR_CLASSES.iter().map(|c| c.name.to_string()).collect()
+            }
+            crate::config::DatasetSpec::SemanticKitti { class_map, .. } => class_map.class_map().names.iter().map(|n| n.to_string()).collect(),
+            crate::config::DatasetSpec::Folder(folder) => folder.classes.clone(),
+            // Checkpoints from before class names were saved: the class folders, if still there.
+            crate::config::DatasetSpec::ModelNet40 { root, also, .. } => {
+                let mut names: Vec<String> = std::iter::once(root)
+                    .chain(also)
+                    .filter_map(|r| crate::io::sorted_entries(r).ok())
+                    .flatten()
+                    .filter(|p| p.join("train").is_dir() || p.join("test").is_dir())
+                    .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                    .collect();
+                names.sort();
+                names.dedup();
+                if names.is_empty() { (0..classes).map(|c| format!("class {c}")).collect() } else { names }
+            }
+            crate::config::DatasetSpec::ShapeFolder(shapes) => shapes.class_names().unwrap_or_else(|_| (0..classes).map(|c| format!("class {c}")).collect()),
+            crate::config::DatasetSpec::SceneFlow { .. } => Vec::new(),
+        }
+    }
+
+    /// What a segmentation network reads per point.
+    ///
+    /// # Errors
+    /// When the experiment is not a segmentation experiment.
+    pub fn point_recipe(&self) -> Result<PointRecipe> {
+        PointRecipe::of_dataset(&self.experiment.spec().dataset).ok_or_else(|| {
+            PccnError::Unsupported(format!("{}: a {} experiment, not a segmentation one", self.checkpoint.dir.display(), self.experiment.spec().model.task()))
+        })
+    }
+
+    /// The segmentation network with the checkpoint's weights.
+    pub fn segmentation_network(&self, device: &Device) -> Result<SegmentationNet> {
+        let spec = self.experiment.spec();
+        // A 3D-FCN + PCCN's weights all come from its checkpoint: do not read init_from again.
+        let mut model_spec = spec.model.clone();
+        if let ModelSpec::FcnPccn { init_from, .. } = &mut model_spec {
+            *init_from = None;
+        }
+        let feature_dim = self.point_recipe()?.feature_dim();
+        let model = build_segmentation_model(&model_spec, feature_dim, self.experiment.classes(), device)?;
+        self.checkpoint.load_model(model)
+    }
+
+    /// The shape classifier with the checkpoint's weights.
+    pub fn classifier(&self, classes: usize, device: &Device) -> Result<ShapeClassifier> {
+        let model = build_classifier(&self.experiment.spec().model, crate::data::SHAPE_FEATURES, classes, device)?;
+        self.checkpoint.load_model(model)
+    }
+}

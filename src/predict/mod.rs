@@ -1,0 +1,185 @@
+//! `pccn-predict`'s work: a trained network run over the user's own point files, every point
+//! labelled (segmentation) or the shape classified, with files other tools open.
+
+mod classify_file;
+mod input_files;
+mod segment_file;
+
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+pub use classify_file::{ClassScore, classify_table};
+pub use input_files::{InputFile, input_files};
+pub use segment_file::{NOT_PREDICTED, PlannedFile, plan_file, predict_file, write_file_predictions};
+
+use crate::config::{DatasetSpec, Overrides, Task};
+use crate::data::for_each_prefetched;
+use crate::error::{PccnError, Result};
+use crate::eval::{PictureStyle, TrainedRun};
+use crate::io::{ReadOptions, read_point_file};
+use crate::models::model_grid;
+
+/// What to predict and where to write it.
+#[derive(Clone, Debug)]
+pub struct PredictOptions {
+    /// A run folder, checkpoint folder or a file in one.
+    pub checkpoint: PathBuf,
+    /// Files and folders of files.
+    pub inputs: Vec<PathBuf>,
+    /// The folder written into.
+    pub output: PathBuf,
+    /// Device (and other) overrides of the checkpoint's experiment.
+    pub overrides: Overrides,
+    /// How the files are read (a forced format, npy column names).
+    pub read: ReadOptions,
+    /// Classes listed per shape for a classifier.
+    pub top: usize,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// What was predicted for one file.
+#[derive(Clone, Debug, Serialize)]
+pub struct FilePrediction {
+    /// The file read.
+    pub input: String,
+    /// Its points.
+    pub points: usize,
+    /// Points per predicted class (segmentation; `not predicted` counts those outside the
+    /// training crop).
+    pub classes: BTreeMap<String, u64>,
+    /// The most likely classes, best first (classification).
+    pub top: Vec<ClassScore>,
+    /// The files written.
+    pub outputs: Vec<String>,
+    /// Seconds from reading to written files.
+    pub seconds: f64,
+}
+
+/// Everything `pccn-predict` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct PredictReport {
+    /// The checkpoint folder used.
+    pub checkpoint: String,
+    /// Its experiment's name.
+    pub experiment: String,
+    /// What the network was trained on, `xyz + rgb`.
+    pub features: String,
+    /// One entry per input file.
+    pub files: Vec<FilePrediction>,
+}
+
+/// Runs the checkpoint's network over every input file.
+///
+/// # Errors
+/// The first file that cannot be read or lacks a field the network needs (files before it are
+/// written), or a checkpoint of a task without per-file prediction.
+pub fn predict_files(options: &PredictOptions) -> Result<PredictReport> {
+    let run = TrainedRun::open(&options.checkpoint, None, &options.overrides)?;
+    let inputs = input_files(&options.inputs, options.read.format.is_some())?;
+    let spec = run.experiment.spec();
+    let device = spec.device.device();
+    let class_names = run.class_names();
+    let bar = progress_bar(inputs.len(), options.quiet);
+    let (features, files) = match spec.model.task() {
+        Task::Segmentation => {
+            let recipe = run.point_recipe()?;
+            let model = run.segmentation_network(&device)?;
+            let grid = model_grid(&spec.model);
+            let style = PictureStyle::of_dataset(&spec.dataset);
+            let mut files = Vec::with_capacity(inputs.len());
+            let stopped = for_each_prefetched(
+                inputs.len(),
+                1,
+                |i| Ok::<_, PccnError>((Instant::now(), plan_file(&inputs[i].path, &options.read, &recipe, spec)?)),
+                |i, planned| {
+                    let step = || -> Result<FilePrediction> {
+                        let (started, file) = planned?;
+                        bar.set_message(inputs[i].path.display().to_string());
+                        let classes = predict_file(&model, &file, spec, grid.as_ref(), &device)?;
+                        let outputs = write_file_predictions(&options.output, &inputs[i].stem, &file, &classes, style)?;
+                        Ok(FilePrediction {
+                            input: inputs[i].path.display().to_string(),
+                            points: classes.len(),
+                            classes: class_counts(&classes, &class_names),
+                            top: vec![],
+                            outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+                            seconds: started.elapsed().as_secs_f64(),
+                        })
+                    };
+                    bar.inc(1);
+                    match step() {
+                        Ok(prediction) => {
+                            files.push(prediction);
+                            ControlFlow::Continue(())
+                        }
+                        Err(e) => ControlFlow::Break(e),
+                    }
+                },
+            );
+            if let Some(e) = stopped {
+                bar.abandon();
+                return Err(e);
+            }
+            (recipe.describe(), files)
+        }
+        Task::Classification => {
+            let points = match &spec.dataset {
+                DatasetSpec::ModelNet40 { points, .. } => points,
+                DatasetSpec::ShapeFolder(shapes) => &shapes.points,
+                DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) | DatasetSpec::SceneFlow { .. } => {
+                    return Err(PccnError::Unsupported(format!("{}: a classifier of a dataset that is not a shape set", run.checkpoint.dir.display())));
+                }
+            };
+            let model = run.classifier(class_names.len(), &device)?;
+            let mut files = Vec::with_capacity(inputs.len());
+            for input in &inputs {
+                let started = Instant::now();
+                let table = read_point_file(&input.path, &options.read)?;
+                let top = classify_table(&model, &table, *points, spec.neighbors, &class_names, options.top.max(1), &device)?;
+                files.push(FilePrediction {
+                    input: input.path.display().to_string(),
+                    points: table.len(),
+                    classes: BTreeMap::new(),
+                    top,
+                    outputs: vec![],
+                    seconds: started.elapsed().as_secs_f64(),
+                });
+                bar.inc(1);
+            }
+            ("xyz (normalised to the unit sphere)".to_string(), files)
+        }
+        Task::Flow => {
+            return Err(PccnError::Unsupported(format!(
+                "{}: a scene-flow checkpoint; pccn-predict labels and classifies single clouds, and predicting flow between two of the user's clouds is not built yet (pccn-eval --save-predictions writes a flow dataset's predictions)",
+                run.checkpoint.dir.display()
+            )));
+        }
+    };
+    bar.finish_and_clear();
+    Ok(PredictReport { checkpoint: run.checkpoint.dir.display().to_string(), experiment: spec.name.clone(), features, files })
+}
+
+/// Points per class name; [`NOT_PREDICTED`] counts as `not predicted`.
+fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
+    let mut counts = BTreeMap::new();
+    for &c in classes {
+        let name = if c == NOT_PREDICTED { "not predicted".to_string() } else { names.get(c as usize).cloned().unwrap_or_else(|| format!("class {c}")) };
+        *counts.entry(name).or_insert(0) += 1;
+    }
+    counts
+}
+
+fn progress_bar(files: usize, quiet: bool) -> ProgressBar {
+    if quiet || files < 2 {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(files as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} files  {elapsed} (eta {eta})  {wide_msg}").expect("valid template"));
+    bar
+}
