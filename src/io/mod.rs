@@ -1,13 +1,18 @@
-//! File formats: NumPy `.npy` arrays, raw velodyne scans, coloured PLY, atomic writes.
+//! File formats: NumPy `.npy` arrays, raw velodyne scans, coloured PLY, user point files
+//! (PLY, LAS/LAZ, text, `.npy`, `.bin`) read into named columns, atomic writes.
 
 mod atomic;
 mod listing;
 mod npy;
 mod ply;
+mod point_file;
 mod velodyne;
 
 pub use atomic::write_atomically;
 pub use listing::sorted_entries;
 pub use npy::{NpyArray, NpyData, read_npy, write_npy_f32, write_npy_i64};
 pub use ply::write_ply;
+pub use point_file::{
+    PointFormat, PointTable, ReadOptions, read_point_file,
+};
 pub use velodyne::read_velodyne_bin;

@@ -1,0 +1,28 @@
+//! Test helpers: files written to a temporary folder, and the shared real-file samples.
+
+use std::path::PathBuf;
+
+/// A path named `name` in this test process's temporary folder.
+pub(super) fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pccn-point-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Writes `bytes` to a temporary file named `name` and returns its path.
+pub(super) fn write_temp(name: &str, bytes: &[u8]) -> PathBuf {
+    let path = temp(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+/// The shared sample `relative` (under `shared/data/`), or None with a notice when absent.
+pub(super) fn shared_sample(relative: &str) -> Option<PathBuf> {
+    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/")).join(relative);
+    if path.exists() {
+        Some(path)
+    } else {
+        eprintln!("skipping: sample {} is absent", path.display());
+        None
+    }
+}

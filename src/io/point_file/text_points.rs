@@ -1,0 +1,234 @@
+//! Delimited text points (`.xyz .txt .csv .pts`): one point a line, values separated by
+//! whitespace or commas, an optional first line of column names, `#` and `//` comments,
+//! blank lines, and Leica `.pts` point-count lines. Read line by line, never whole.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use super::columns::{Range, RawColumn, default_names, into_table};
+use super::{PointFormat, PointTable};
+use crate::error::{PccnError, Result};
+
+/// The next line without its `\n` or `\r\n` (bytes that are not UTF-8 replaced), or None at
+/// the end. `buf` is reused between calls.
+pub(super) fn next_line(reader: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<String>> {
+    buf.clear();
+    if reader.read_until(b'\n', buf)? == 0 {
+        return Ok(None);
+    }
+    while matches!(buf.last(), Some(b'\n' | b'\r')) {
+        buf.pop();
+    }
+    Ok(Some(String::from_utf8_lossy(buf).into_owned()))
+}
+
+/// The values of a line: split on commas when it has one (each value trimmed, quotes
+/// dropped), else on whitespace.
+fn split_values(text: &str) -> Vec<&str> {
+    if text.contains(',') {
+        text.split(',').map(|t| t.trim().trim_matches('"')).collect()
+    } else {
+        text.split_whitespace().collect()
+    }
+}
+
+fn is_count_line(values: &[&str]) -> bool {
+    values.len() == 1 && values[0].parse::<u64>().is_ok()
+}
+
+/// The first data row fixes the width and the names; the rest fill the columns.
+struct Rows {
+    names: Vec<String>,
+    values: Vec<Vec<f32>>,
+    first_line: usize,
+}
+
+/// Reads a text point file; `names` (from `--columns`) replaces a header line if there is one.
+///
+/// # Errors
+/// Names the file, and the line, for a value that is not a number, a row whose number of
+/// values differs from the first row's, or names whose count differs from the rows' width;
+/// names the file for a column count with no default names.
+pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTable> {
+    let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
+    let mut reader = BufReader::new(file);
+    let is_pts = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pts"));
+    let bad = |line: usize, message: String| PccnError::format(path, format!("line {line}: {message}"));
+    let mut buf = Vec::new();
+    let mut line_no = 0usize;
+    let mut header: Option<(usize, Vec<String>)> = None;
+    let mut first_content = true;
+    let mut pending_count: Option<(usize, String)> = None;
+    let mut rows: Option<Rows> = None;
+    while let Some(line) = next_line(&mut reader, &mut buf).map_err(|e| PccnError::io(path, e))? {
+        line_no += 1;
+        let text = line.trim();
+        if text.is_empty() || text.starts_with('#') || text.starts_with("//") {
+            continue;
+        }
+        let values = split_values(text);
+        if std::mem::take(&mut first_content) {
+            if values.iter().any(|v| v.parse::<f32>().is_err()) {
+                header = Some((line_no, values.iter().map(|v| v.to_string()).collect()));
+                continue;
+            }
+            if is_count_line(&values) {
+                pending_count = Some((line_no, values[0].to_string()));
+                continue;
+            }
+        }
+        if let Some((count_line, count)) = pending_count.take() {
+            if values.len() < 3 {
+                push_row(path, &mut rows, names, header.as_ref(), count_line, &[count.as_str()])?;
+            }
+        }
+        if let Some(rows) = &rows {
+            let width = rows.values.len();
+            if values.len() != width {
+                if is_pts && width >= 3 && is_count_line(&values) {
+                    continue;
+                }
+                let message = format!("{} values, but line {} has {width}", values.len(), rows.first_line);
+                return Err(bad(line_no, message));
+            }
+        }
+        push_row(path, &mut rows, names, header.as_ref(), line_no, &values)?;
+    }
+    let columns: Vec<(String, Vec<f32>)> = match rows {
+        Some(rows) => rows.names.into_iter().zip(rows.values).collect(),
+        None => {
+            let names = match (names, header) {
+                (Some(names), _) => names.to_vec(),
+                (None, Some((_, header))) => header,
+                (None, None) => ["x", "y", "z"].map(String::from).to_vec(),
+            };
+            names.into_iter().map(|name| (name, Vec::new())).collect()
+        }
+    };
+    let raw = columns.into_iter().map(|(name, values)| RawColumn { name, values, range: Range::Free }).collect();
+    into_table(path, PointFormat::Text, [0.0; 3], raw)
+}
+
+/// Parses one row into `rows`, starting them (names and width) at the first row.
+fn push_row(
+    path: &Path,
+    rows: &mut Option<Rows>,
+    names: Option<&[String]>,
+    header: Option<&(usize, Vec<String>)>,
+    line: usize,
+    values: &[&str],
+) -> Result<()> {
+    let bad = |message: String| PccnError::format(path, format!("line {line}: {message}"));
+    let rows = match rows {
+        Some(rows) => rows,
+        None => {
+            let width = values.len();
+            let names = match (names, header) {
+                (Some(names), _) => {
+                    if names.len() != width {
+                        return Err(bad(format!("{width} values, but {} column names were given", names.len())));
+                    }
+                    names.to_vec()
+                }
+                (None, Some((header_line, header))) => {
+                    if header.len() != width {
+                        let message =
+                            format!("{width} values, but the header on line {header_line} names {}", header.len());
+                        return Err(bad(message));
+                    }
+                    header.clone()
+                }
+                (None, None) => default_names(path, width)?,
+            };
+            rows.insert(Rows { names, values: vec![Vec::new(); width], first_line: line })
+        }
+    };
+    for (column, text) in rows.values.iter_mut().zip(values) {
+        let value = text.parse::<f32>().map_err(|_| bad(format!("`{text}` is not a number")))?;
+        column.push(value);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::{shared_sample, write_temp};
+    use super::super::{ReadOptions, read_point_file};
+    use super::*;
+
+    fn read(name: &str, text: &str) -> Result<PointTable> {
+        read_point_file(&write_temp(name, text.as_bytes()), &ReadOptions::default())
+    }
+
+    #[test]
+    fn header_and_commas() {
+        let t = read("h.csv", "X, Y, Z, R, G, B, scalar_Label\r\n1, 2, 3, 255, 0, 51, 4\r\n\r\n4,5,6,0,255,0,1\r\n")
+            .unwrap();
+        assert_eq!(t.format, PointFormat::Text);
+        assert_eq!(t.names(), ["x", "y", "z", "red", "green", "blue", "label"]);
+        assert_eq!(t.positions().unwrap(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(t.colours().unwrap(), [1.0, 0.0, 0.2, 0.0, 1.0, 0.0]);
+        assert_eq!(t.labels("label").unwrap(), [4, 1]);
+    }
+
+    #[test]
+    fn no_header_comments_and_defaults_by_count() {
+        let t = read("n.xyz", "# a comment\n// another\n1 2 3 0.5\n\n  4\t5 6 0.25  \n").unwrap();
+        assert_eq!(t.names(), ["x", "y", "z", "intensity"]);
+        assert_eq!(t.column("intensity").unwrap(), [0.5, 0.25]);
+        assert_eq!(t.positions().unwrap(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+
+        let t = read("c.txt", "1 2 3 0.5 1 0\n").unwrap();
+        assert_eq!(t.colours().unwrap(), [0.5, 1.0, 0.0], "colours already in 0..=1 are kept");
+
+        let err = read("five.txt", "1 2 3 4 5\n").unwrap_err().to_string();
+        assert!(err.contains("five.txt") && err.contains("5 columns") && err.contains("--columns"), "{err}");
+
+        let path = write_temp("named.txt", b"1 2 3 4 5\n");
+        let columns = Some(["x", "y", "z", "reflectance", "class"].map(String::from).to_vec());
+        let t = read_point_file(&path, &ReadOptions { columns, format: None }).unwrap();
+        assert_eq!(t.names(), ["x", "y", "z", "intensity", "class"]);
+    }
+
+    #[test]
+    fn a_bad_row_names_its_line() {
+        let err = read("bad.txt", "x y z\n1 2 3\n# note\n4 5\n").unwrap_err().to_string();
+        assert!(err.contains("bad.txt") && err.contains("line 4") && err.contains("line 2 has 3"), "{err}");
+        let err = read("nan.txt", "1 2 3\n4 five 6\n").unwrap_err().to_string();
+        assert!(err.contains("line 2") && err.contains("`five`"), "{err}");
+        let err = read("hdr.txt", "x y\n1 2 3\n").unwrap_err().to_string();
+        assert!(err.contains("line 2") && err.contains("header on line 1 names 2"), "{err}");
+    }
+
+    #[test]
+    fn pts_count_lines_are_skipped() {
+        let t = read("scan.pts", "2\n1 2 3 10 255 0 0\n4 5 6 20 0 255 0\n1\n7 8 9 30 0 0 255\n");
+        let err = t.unwrap_err().to_string();
+        assert!(err.contains("7 columns"), "Leica's x y z intensity r g b needs names: {err}");
+
+        let path = write_temp("scan2.pts", b"2\n1 2 3\n4 5 6\n1\n7 8 9\n");
+        let t = read_point_file(&path, &ReadOptions::default()).unwrap();
+        assert_eq!(t.positions().unwrap(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+
+        let err = read("count.xyz", "2\n1 2 3\n4 5 6\n1\n7 8 9\n").unwrap_err().to_string();
+        assert!(err.contains("line 4"), "only .pts files have count lines after the first: {err}");
+        assert_eq!(read("empty.pts", "0\n").unwrap().len(), 0);
+        assert_eq!(read("empty.xyz", "").unwrap().names(), ["x", "y", "z"]);
+    }
+
+    #[test]
+    fn s3dis_annotation_sample_reads() {
+        let Some(dir) = shared_sample("s3dis/Area_1/hallway_1/Annotations") else { return };
+        let Some(file) = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|e| e == "txt"))
+        else {
+            return;
+        };
+        let t = read_point_file(&file, &ReadOptions::default()).unwrap();
+        assert_eq!(t.names(), ["x", "y", "z", "red", "green", "blue"]);
+        assert!(t.colours().unwrap().iter().all(|c| (0.0..=1.0).contains(c)));
+    }
+}
