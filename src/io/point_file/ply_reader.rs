@@ -463,4 +463,35 @@ mod tests {
         let (a, b) = (read(&a).unwrap().positions().unwrap(), read(&b).unwrap().positions().unwrap());
         assert!(a.iter().zip(&b).all(|(a, b)| (a - b).abs() < 1e-6), "{a:?} vs {b:?}");
     }
+
+    #[test]
+    fn damaged_files_are_errors_not_panics() {
+        let ((vertex_header, vertex_body), (face_header, face_body)) = (odd_vertices(), faces());
+        let binary = [
+            format!("ply\nformat binary_big_endian 1.0\n{face_header}{vertex_header}end_header\n").into_bytes(),
+            face_body,
+            vertex_body,
+        ]
+        .concat();
+        let ascii = b"ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int v\nelement vertex 2\n\
+                      property float x\nproperty list char uchar l\nproperty float y\nend_header\n3 0 1 1\n1 2 1 2 3\n-1 0 -2\n";
+        for (name, bytes) in [("damaged_bin.ply", binary), ("damaged_ascii.ply", ascii.to_vec())] {
+            let mut cases: Vec<Vec<u8>> = (0..bytes.len()).map(|cut| bytes[..cut].to_vec()).collect();
+            for at in 0..bytes.len() {
+                for value in [0u8, b' ', b'\n', b'9', b'-', 0x80, 0xff] {
+                    let mut damaged = bytes.clone();
+                    damaged[at] = value;
+                    cases.push(damaged);
+                }
+            }
+            let path = write_temp(name, &bytes);
+            assert_eq!(read(&path).unwrap().len(), 2, "{name} reads undamaged");
+            for damaged in cases {
+                std::fs::write(&path, &damaged).unwrap();
+                if let Err(e) = read(&path) {
+                    assert!(e.to_string().contains(name), "{e}");
+                }
+            }
+        }
+    }
 }

@@ -231,4 +231,21 @@ mod tests {
         assert_eq!(t.names(), ["x", "y", "z", "red", "green", "blue"]);
         assert!(t.colours().unwrap().iter().all(|c| (0.0..=1.0).contains(c)));
     }
+
+    #[test]
+    fn damaged_files_are_errors_not_panics() {
+        let bytes = b"x,y,z,r,g,b\r\n# c\r\n1,2,3,255,0,0\r\n4,5,6,0,255,0\r\n".to_vec();
+        let path = write_temp("damaged.csv", &bytes);
+        assert_eq!(read_point_file(&path, &ReadOptions::default()).unwrap().len(), 2);
+        for at in 0..bytes.len() {
+            for value in [b',', b' ', b'\n', b'#', b'9', b'x', 0xff] {
+                let mut damaged = bytes.clone();
+                damaged[at] = value;
+                std::fs::write(&path, &damaged).unwrap();
+                if let Err(e) = read_point_file(&path, &ReadOptions::default()) {
+                    assert!(e.to_string().contains("damaged.csv"), "{e}");
+                }
+            }
+        }
+    }
 }
