@@ -1,10 +1,12 @@
 //! User point files (PLY, LAS/LAZ, text, `.npy`, KITTI `.bin`) read into named float columns.
 //!
 //! Every reader renames its columns to the canonical names (`x y z`, `red green blue` in
-//! 0..=1, `intensity`, CloudCompare's `scalar_` prefix dropped) in [`columns`], so callers ask
+//! 0..=1, `intensity`, CloudCompare's `scalar_` prefix dropped; see `columns.rs`), so callers ask
 //! for `"red"` whatever the file called it.
 
 mod columns;
+mod las_check;
+mod las_points;
 mod npy_points;
 mod ply_header;
 mod ply_reader;
@@ -177,9 +179,7 @@ pub fn read_point_file(path: &Path, options: &ReadOptions) -> Result<PointTable>
     })?;
     match format {
         PointFormat::Ply => ply_reader::read_ply(path),
-        PointFormat::Las => {
-            Err(PccnError::Unsupported(format!("{}: LAS/LAZ reading is not built yet", path.display())))
-        }
+        PointFormat::Las => las_points::read_las(path),
         PointFormat::Text => text_points::read_text(path, options.columns.as_deref()),
         PointFormat::Npy => npy_points::read_npy_points(path, options.columns.as_deref()),
         PointFormat::KittiBin => npy_points::read_kitti_bin(path),
