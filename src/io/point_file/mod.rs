@@ -1,9 +1,11 @@
-//! User point files (PLY, LAS/LAZ, text, `.npy`, KITTI `.bin`) read into named float columns.
+//! User point files (PLY, LAS/LAZ, text, `.npy`, KITTI `.bin`) read into named float columns,
+//! and labelled clouds written back (PLY with a class column, LAS/LAZ with new classifications).
 //!
 //! Every reader renames its columns to the canonical names (`x y z`, `red green blue` in
 //! 0..=1, `intensity`, CloudCompare's `scalar_` prefix dropped; see `columns.rs`), so callers ask
 //! for `"red"` whatever the file called it.
 
+mod class_output;
 mod columns;
 mod las_check;
 mod las_points;
@@ -17,6 +19,8 @@ mod text_points;
 use std::path::{Path, PathBuf};
 
 use crate::error::{PccnError, Result};
+
+pub use class_output::{write_class_ply, write_las_classes};
 
 /// The point-file formats pccn reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
