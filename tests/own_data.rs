@@ -133,6 +133,12 @@ fn a_folder_of_ply_files_trains_evaluates_and_predicts() {
     assert_eq!(written.len(), test_room.len());
     assert_eq!(&written.labels("class").unwrap(), evaluated);
     assert_eq!(written.positions().unwrap(), test_room.positions);
+    // Class colours: the distinct palette a folder dataset is drawn in.
+    let colours = written.colours().unwrap();
+    for (i, &class) in evaluated.iter().enumerate().step_by(97) {
+        let expected = pccn::viz::class_palette(class).map(|c| c as f32 / 255.0);
+        assert_eq!(&colours[i * 3..i * 3 + 3], &expected, "point {i}");
+    }
 
     // Other formats of the same points: XYZ text with a header, and .npy with named columns.
     let mut text = "x,y,z,r,g,b\n".to_string();

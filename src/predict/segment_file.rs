@@ -63,9 +63,10 @@ pub fn predict_file(model: &SegmentationNet, file: &PlannedFile, spec: &Experime
 pub fn write_file_predictions(dir: &Path, stem: &str, file: &PlannedFile, classes: &[u32], style: PictureStyle) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
     let table = &file.table;
-    let colours: Vec<[u8; 3]> = classes.iter().map(|&c| if c == NOT_PREDICTED { [128, 128, 128] } else { style.colour(c) }).collect();
+    // One colour per class (grey for the points not predicted), indexed by class.
+    let palette: Vec<[u8; 3]> = (0..=NOT_PREDICTED).map(|c| if c == NOT_PREDICTED { [128, 128, 128] } else { style.colour(c) }).collect();
     let ply = dir.join(format!("{stem}.pred.ply"));
-    write_class_ply(&ply, &table.positions()?, table.origin, classes, &colours)?;
+    write_class_ply(&ply, &table.positions()?, table.origin, classes, &palette)?;
     let mut written = vec![ply];
     if table.format == PointFormat::Las {
         let laz = table.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("laz"));
