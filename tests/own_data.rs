@@ -269,3 +269,40 @@ fn a_folder_of_shapes_trains_a_classifier_and_predict_ranks_the_classes() {
     assert_eq!(names, vec!["ring", "tile"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_flow_checkpoint_gives_the_flow_of_every_point_of_the_first_of_two_clouds() {
+    let Some(pairs) = common::shared_data("flyingthings3d_hpl/train") else { return };
+    let dir = scratch("flow");
+    let config = dir.join("flow.ron");
+    let text = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/small/flow.ron"))
+        .unwrap()
+        .replace("../shared/data/flyingthings3d_hpl/train", &pairs.display().to_string())
+        .replace("points_per_frame: 6144", "points_per_frame: 512");
+    std::fs::write(&config, text).unwrap();
+    let overrides = Overrides { epochs: Some(1), output: Some(dir.join("run")), ..Overrides::default() };
+    train(&Experiment::load(&config, &overrides).unwrap(), &TrainOptions { quiet: true, ..TrainOptions::default() }).unwrap();
+
+    let pair = pairs.join("0002792");
+    let options = PredictOptions {
+        checkpoint: dir.join("run"),
+        inputs: vec![pair.join("pc1.npy"), pair.join("pc2.npy")],
+        output: dir.join("predicted"),
+        overrides: Overrides::default(),
+        read: ReadOptions::default(),
+        top: 5,
+        quiet: true,
+    };
+    let report = predict_files(&options).unwrap();
+    assert_eq!(report.files.len(), 1);
+    let first = read_point_file(&pair.join("pc1.npy"), &ReadOptions::default()).unwrap();
+    let flow = read_point_file(&dir.join("predicted/pc1.flow.ply"), &ReadOptions::default()).unwrap();
+    assert_eq!(flow.len(), first.len(), "every point of the first frame");
+    assert_eq!(flow.positions().unwrap(), first.positions().unwrap());
+    assert!(flow.column("fx").unwrap().iter().all(|v| v.is_finite()));
+    assert!(dir.join("predicted/pc1.flow.png").is_file() && dir.join("predicted/pc1.overlay.png").is_file());
+
+    let error = predict_files(&PredictOptions { inputs: vec![pair.join("pc1.npy")], ..options }).unwrap_err().to_string();
+    assert!(error.contains("needs two clouds"), "{error}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

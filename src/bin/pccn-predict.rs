@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser, ValueEnum};
 use pccn::DeviceChoice;
-use pccn::config::Overrides;
+use pccn::config::{FieldSetting, Overrides};
 use pccn::io::{PointFormat, ReadOptions, write_atomically};
 use pccn::predict::{PredictOptions, PredictReport, predict_files};
 
@@ -16,7 +16,8 @@ Examples:
   pccn-predict --checkpoint checkpoints/driving --input scans/ --output labelled/
   pccn-predict --checkpoint checkpoints/s3dis --input room.las              also writes room.pred.las
   pccn-predict --checkpoint RUN --input cloud.npy --columns x,y,z,red,green,blue
-  pccn-predict --checkpoint checkpoints/modelnet40 --input chair.ply        prints the top 5 classes";
+  pccn-predict --checkpoint checkpoints/modelnet40 --input chair.ply        prints the top 5 classes
+  pccn-predict --checkpoint checkpoints/flow --input frame0.ply frame1.ply   writes frame0.flow.ply (fx fy fz) and pictures";
 
 /// A format named on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -52,6 +53,11 @@ struct Cli {
     /// Per file: points per predicted class (or the top classes) and the time taken, as JSON.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Change the checkpoint's experiment, PATH=VALUE with the value in RON; above all how a
+    /// large cloud is run: --set sampling.eval=Blocks(points:65536) (overlapping blocks of
+    /// that many points, votes averaged) instead of the whole cloud at once.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<FieldSetting>,
     /// Classes listed per shape by a classifier.
     #[arg(long, default_value_t = 5)]
     top: usize,
@@ -72,7 +78,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         checkpoint: cli.checkpoint,
         inputs: cli.input,
         output: cli.output,
-        overrides: Overrides { device: cli.device, ..Overrides::default() },
+        overrides: Overrides { device: cli.device, set: cli.set, ..Overrides::default() },
         read: ReadOptions { format, columns: cli.columns },
         top: cli.top,
         quiet: cli.quiet,
@@ -91,7 +97,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn print_report(report: &PredictReport) {
     println!("{} ({}), trained on {}", report.checkpoint, report.experiment, report.features);
     for file in &report.files {
-        if file.top.is_empty() {
+        if let Some(mean) = file.mean_flow {
+            println!("{}: {} points, mean flow {:.3} m, in {:.2} s -> {}", file.input, file.points, mean, file.seconds, file.outputs.join(", "));
+        } else if file.top.is_empty() {
             let classes: Vec<String> = file.classes.iter().map(|(name, n)| format!("{name} {n}")).collect();
             println!("{}: {} points in {:.2} s -> {}", file.input, file.points, file.seconds, file.outputs.join(", "));
             println!("  {}", classes.join(", "));

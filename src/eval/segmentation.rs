@@ -83,24 +83,49 @@ fn argmax_rows(values: &[f32], classes: usize) -> Vec<u32> {
         .collect()
 }
 
+impl PlannedCloud {
+    /// The blocks the network runs on one after the other (1 for a whole cloud or a sample).
+    pub fn passes(&self) -> usize {
+        match &self.plan {
+            Plan::Blocks(blocks) => blocks.len(),
+            Plan::Whole(_) | Plan::Sample { .. } => 1,
+        }
+    }
+}
+
 /// The predicted class of every point of a planned cloud.
 pub fn predict_planned(model: &SegmentationNet, planned: &PlannedCloud, window: NeighborWindow, grid: Option<&VoxelGrid>, device: &Device) -> Result<Vec<u32>> {
+    predict_planned_reporting(model, planned, window, grid, device, |_| {})
+}
+
+/// [`predict_planned`], calling `passed(i)` after the network's `i`-th pass of
+/// [`PlannedCloud::passes`] (for a progress bar over a large cloud's blocks).
+pub fn predict_planned_reporting(
+    model: &SegmentationNet,
+    planned: &PlannedCloud,
+    window: NeighborWindow,
+    grid: Option<&VoxelGrid>,
+    device: &Device,
+    mut passed: impl FnMut(usize),
+) -> Result<Vec<u32>> {
     let cloud = &planned.cloud;
     match &planned.plan {
         Plan::Whole(neighborhood) => {
             let (logits, classes) = logits_of(model, cloud, neighborhood, grid, device, false);
+            passed(1);
             Ok(argmax_rows(&logits, classes))
         }
         Plan::Sample { rows, neighborhood, nearest } => {
             let sample = select_points(cloud, rows);
             let (logits, classes) = logits_of(model, &sample, neighborhood, grid, device, false);
             let predicted = argmax_rows(&logits, classes);
+            passed(1);
             Ok(nearest.iter().map(|&j| predicted[j as usize]).collect())
         }
         Plan::Blocks(blocks) => {
             let mut votes: Vec<f32> = Vec::new();
             let mut classes = 0;
-            for rows in blocks {
+            for (b, rows) in blocks.iter().enumerate() {
                 let block = select_points(cloud, rows);
                 let (probabilities, c) = logits_of(model, &block, &neighborhood_of(&block, window)?, grid, device, true);
                 if votes.is_empty() {
@@ -112,6 +137,7 @@ pub fn predict_planned(model: &SegmentationNet, planned: &PlannedCloud, window: 
                         votes[i * c + k] += probabilities[r * c + k];
                     }
                 }
+                passed(b + 1);
             }
             Ok(argmax_rows(&votes, classes.max(1)))
         }

@@ -2,6 +2,7 @@
 //! labelled (segmentation) or the shape classified, with files other tools open.
 
 mod classify_file;
+mod flow_files;
 mod input_files;
 mod segment_file;
 
@@ -14,6 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 pub use classify_file::{ClassScore, classify_table};
+pub use flow_files::{predict_table_flow, write_flow_files};
 pub use input_files::{InputFile, input_files};
 pub use segment_file::{NOT_PREDICTED, PlannedFile, plan_file, predict_file, write_file_predictions};
 
@@ -22,7 +24,7 @@ use crate::data::for_each_prefetched;
 use crate::error::{PccnError, Result};
 use crate::eval::{PictureStyle, TrainedRun};
 use crate::io::{ReadOptions, read_point_file};
-use crate::models::model_grid;
+use crate::models::{build_flow_model, model_grid};
 
 /// What to predict and where to write it.
 #[derive(Clone, Debug)]
@@ -55,6 +57,9 @@ pub struct FilePrediction {
     pub classes: BTreeMap<String, u64>,
     /// The most likely classes, best first (classification).
     pub top: Vec<ClassScore>,
+    /// The mean length of the predicted flow in metres (flow).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_flow: Option<f64>,
     /// The files written.
     pub outputs: Vec<String>,
     /// Seconds from reading to written files.
@@ -100,14 +105,23 @@ pub fn predict_files(options: &PredictOptions) -> Result<PredictReport> {
                 |i, planned| {
                     let step = || -> Result<FilePrediction> {
                         let (started, file) = planned?;
-                        bar.set_message(inputs[i].path.display().to_string());
-                        let classes = predict_file(&model, &file, spec, grid.as_ref(), &device)?;
+                        let name = inputs[i].path.display().to_string();
+                        bar.set_message(name.clone());
+                        let passes = file.planned.passes();
+                        // A large cloud evaluated in blocks: a bar over its blocks.
+                        let blocks = if passes > 1 && !options.quiet { block_bar(passes) } else { ProgressBar::hidden() };
+                        let classes = predict_file(&model, &file, spec, grid.as_ref(), &device, |done| {
+                            blocks.set_position(done as u64);
+                            blocks.set_message(name.clone());
+                        })?;
+                        blocks.finish_and_clear();
                         let outputs = write_file_predictions(&options.output, &inputs[i].stem, &file, &classes, style)?;
                         Ok(FilePrediction {
                             input: inputs[i].path.display().to_string(),
                             points: classes.len(),
                             classes: class_counts(&classes, &class_names),
                             top: vec![],
+                            mean_flow: None,
                             outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
                             seconds: started.elapsed().as_secs_f64(),
                         })
@@ -147,6 +161,7 @@ pub fn predict_files(options: &PredictOptions) -> Result<PredictReport> {
                     points: table.len(),
                     classes: BTreeMap::new(),
                     top,
+                    mean_flow: None,
                     outputs: vec![],
                     seconds: started.elapsed().as_secs_f64(),
                 });
@@ -155,10 +170,35 @@ pub fn predict_files(options: &PredictOptions) -> Result<PredictReport> {
             ("xyz (normalised to the unit sphere)".to_string(), files)
         }
         Task::Flow => {
-            return Err(PccnError::Unsupported(format!(
-                "{}: a scene-flow checkpoint; pccn-predict labels and classifies single clouds, and predicting flow between two of the user's clouds is not built yet (pccn-eval --save-predictions writes a flow dataset's predictions)",
-                run.checkpoint.dir.display()
-            )));
+            if inputs.len() < 2 {
+                return Err(PccnError::Unsupported(format!(
+                    "{}: a scene-flow checkpoint needs two clouds (or more: the flow from each to the next), got {}",
+                    run.checkpoint.dir.display(),
+                    inputs.len()
+                )));
+            }
+            let model = build_flow_model(&spec.model, &device).and_then(|m| run.checkpoint.load_model(m))?;
+            let grid = model_grid(&spec.model).expect("a flow network reads a grid");
+            let mut files = Vec::with_capacity(inputs.len() - 1);
+            let mut second = read_point_file(&inputs[0].path, &options.read)?;
+            for pair in inputs.windows(2) {
+                let started = Instant::now();
+                let first = std::mem::replace(&mut second, read_point_file(&pair[1].path, &options.read)?);
+                let sample = predict_table_flow(&model, &first, &second, spec.neighbors, &grid, &device)?;
+                let outputs = write_flow_files(&options.output, &pair[0].stem, &sample, first.origin)?;
+                let mean = sample.flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() as f64).sum::<f64>() / first.len().max(1) as f64;
+                files.push(FilePrediction {
+                    input: format!("{} -> {}", pair[0].path.display(), pair[1].path.display()),
+                    points: first.len(),
+                    classes: BTreeMap::new(),
+                    top: vec![],
+                    mean_flow: Some(mean),
+                    outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+                    seconds: started.elapsed().as_secs_f64(),
+                });
+                bar.inc(1);
+            }
+            ("xyz of both frames, as read".to_string(), files)
         }
     };
     bar.finish_and_clear();
@@ -173,6 +213,12 @@ fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
         *counts.entry(name).or_insert(0) += 1;
     }
     counts
+}
+
+fn block_bar(blocks: usize) -> ProgressBar {
+    let bar = ProgressBar::new(blocks as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} blocks  {elapsed} (eta {eta})  {wide_msg}").expect("valid template"));
+    bar
 }
 
 fn progress_bar(files: usize, quiet: bool) -> ProgressBar {

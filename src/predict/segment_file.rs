@@ -9,7 +9,7 @@ use burn::tensor::Device;
 use crate::config::ExperimentFile;
 use crate::data::PointRecipe;
 use crate::error::{PccnError, Result};
-use crate::eval::{PictureStyle, PlannedCloud, plan_read_cloud, predict_planned};
+use crate::eval::{PictureStyle, PlannedCloud, plan_read_cloud, predict_planned_reporting};
 use crate::geometry::VoxelGrid;
 use crate::io::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
 use crate::models::SegmentationNet;
@@ -43,8 +43,16 @@ pub fn plan_file(path: &Path, read: &ReadOptions, recipe: &PointRecipe, spec: &E
 }
 
 /// The class of every row of the file: the network's, or [`NOT_PREDICTED`] outside the crop.
-pub fn predict_file(model: &SegmentationNet, file: &PlannedFile, spec: &ExperimentFile, grid: Option<&VoxelGrid>, device: &Device) -> Result<Vec<u32>> {
-    let predicted = predict_planned(model, &file.planned, spec.neighbors, grid, device)?;
+/// `passed(i)` is called after each of the plan's passes.
+pub fn predict_file(
+    model: &SegmentationNet,
+    file: &PlannedFile,
+    spec: &ExperimentFile,
+    grid: Option<&VoxelGrid>,
+    device: &Device,
+    passed: impl FnMut(usize),
+) -> Result<Vec<u32>> {
+    let predicted = predict_planned_reporting(model, &file.planned, spec.neighbors, grid, device, passed)?;
     Ok(match &file.kept {
         None => predicted,
         Some(rows) => {
