@@ -172,7 +172,9 @@ mod tests {
         assert!(bytes.windows(15).any(|w| w == b"property double"), "coordinates as double");
         assert!(bytes.windows(9).any(|w| w == b"int class"), "class as int");
         let t = read(&path);
-        assert_eq!(t.positions().unwrap(), [500_000.25, 4_000_000.0 - 0.5, 101.0]);
+        // Read back relative to a shifted origin, nothing lost.
+        let back: Vec<f64> = t.positions().unwrap().iter().zip(t.origin).map(|(&p, o)| f64::from(p) + o).collect();
+        assert_eq!(back, [500_000.25, 4_000_000.0 - 0.5, 101.0]);
         assert_eq!(t.labels("class").unwrap(), [299]);
     }
 

@@ -26,6 +26,28 @@ pub(super) struct RawColumn {
     pub values: Vec<f32>,
     /// How colour and intensity values are scaled.
     pub range: Range,
+    /// Subtracted from every value before it became f32: the whole part of the first value of
+    /// an x, y or z column far from zero (georeferenced coordinates), else 0.
+    pub shift: f64,
+}
+
+/// Coordinates up to this far from zero are kept as they are: f32 still resolves 4 mm there.
+const NEAR: f64 = 65536.0;
+
+impl RawColumn {
+    /// An empty column.
+    pub(super) fn new(name: String, range: Range) -> Self {
+        RawColumn { name, values: Vec::new(), range, shift: 0.0 }
+    }
+
+    /// Appends a value read as f64; x, y and z far from zero are kept relative to the whole
+    /// part of their column's first value, so that f32 loses nothing that matters.
+    pub(super) fn push(&mut self, value: f64) {
+        if self.values.is_empty() && matches!(self.name.trim().to_lowercase().as_str(), "x" | "y" | "z") && value.abs() > NEAR && value.is_finite() {
+            self.shift = value.round();
+        }
+        self.values.push((value - self.shift) as f32);
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,6 +82,13 @@ pub(super) fn into_table(
     origin: [f64; 3],
     raw: Vec<RawColumn>,
 ) -> Result<PointTable> {
+    // Positions read relative to a shifted origin (see RawColumn::push) carry it to the table.
+    let mut origin = origin;
+    for column in &raw {
+        if let Some(axis) = ["x", "y", "z"].iter().position(|a| column.name.trim().eq_ignore_ascii_case(a)) {
+            origin[axis] += column.shift;
+        }
+    }
     let mut named: Vec<(String, Role, RawColumn)> = Vec::with_capacity(raw.len());
     for column in raw {
         let (mut name, mut role) = canonical(&column.name);
@@ -130,7 +159,7 @@ mod tests {
     use super::*;
 
     fn raw(name: &str, values: Vec<f32>, range: Range) -> RawColumn {
-        RawColumn { name: name.into(), values, range }
+        RawColumn { name: name.into(), values, range, shift: 0.0 }
     }
 
     #[test]

@@ -194,6 +194,30 @@ pub fn read_point_file(path: &Path, options: &ReadOptions) -> Result<PointTable>
 mod tests {
     use super::*;
 
+    #[test]
+    fn georeferenced_coordinates_keep_their_millimetres() {
+        // UTM-sized values: f32 alone would round them to a quarter or half metre.
+        let points = [[637_012.243_f64, 4_850_123.917, 203.456], [637_013.001, 4_850_124.002, 204.0]];
+        let text: String = points.iter().map(|p| format!("{:.3} {:.3} {:.3}\n", p[0], p[1], p[2])).collect();
+        let mut ply = format!("ply\nformat binary_big_endian 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nend_header\n").into_bytes();
+        for p in &points {
+            for v in p {
+                ply.extend(v.to_be_bytes());
+            }
+        }
+        for path in [super::test_support::write_temp("utm.xyz", text.as_bytes()), super::test_support::write_temp("utm.ply", &ply)] {
+            let table = read_point_file(&path, &ReadOptions::default()).unwrap();
+            assert_eq!(table.origin[2], 0.0, "z is near zero and stays as read");
+            let positions = table.positions().unwrap();
+            for (i, p) in points.iter().enumerate() {
+                for a in 0..3 {
+                    let got = f64::from(positions[i * 3 + a]) + table.origin[a];
+                    assert!((got - p[a]).abs() < 1e-3, "{}: point {i} axis {a}: {got} vs {}", path.display(), p[a]);
+                }
+            }
+        }
+    }
+
     fn table(columns: Vec<(&str, Vec<f32>)>) -> Result<PointTable> {
         let columns = columns.into_iter().map(|(n, v)| (n.to_string(), v)).collect();
         PointTable::from_columns(PathBuf::from("t.ply"), PointFormat::Ply, [0.0; 3], columns)

@@ -49,7 +49,7 @@ fn split_rows(data: Vec<f32>, n: usize, names: Vec<String>) -> Vec<RawColumn> {
         .enumerate()
         .map(|(j, name)| {
             let values = (0..n).map(|i| data.get(i * width + j).copied().unwrap_or(f32::NAN)).collect();
-            RawColumn { name, values, range: Range::Free }
+            RawColumn { name, values, range: Range::Free, shift: 0.0 }
         })
         .collect()
 }

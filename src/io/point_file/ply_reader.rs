@@ -47,7 +47,7 @@ fn vertex_columns(vertex: &Element) -> (Vec<RawColumn>, Vec<Option<usize>>) {
         .iter()
         .map(|p| match p {
             Property::Scalar { name, ty } => {
-                columns.push(RawColumn { name: name.clone(), values: Vec::new(), range: ty.range() });
+                columns.push(RawColumn::new(name.clone(), ty.range()));
                 Some(columns.len() - 1)
             }
             Property::List { .. } => None,
@@ -101,7 +101,7 @@ fn read_ascii(path: &Path, header: &Header, vertex_at: usize, reader: &mut impl 
                 .parse()
                 .map_err(|_| bad(line_no, format!("property `{name}` of vertex {found} is `{token}`, not a number")))?;
             match (property, slot) {
-                (Property::Scalar { .. }, Some(column)) => columns[*column].values.push(value as f32),
+                (Property::Scalar { .. }, Some(column)) => columns[*column].push(value),
                 _ => {
                     if !(value >= 0.0 && value.fract() == 0.0) {
                         return Err(bad(line_no, format!("list `{name}` has length {value}")));
@@ -186,12 +186,12 @@ fn read_binary(
             let mut offset = 0;
             for (property, slot) in vertex.properties.iter().zip(&slots) {
                 if let (Property::Scalar { ty, .. }, Some(column)) = (property, slot) {
-                    let values = &mut columns[*column].values;
-                    values.reserve_exact(n);
-                    values.extend(body[..n * size].chunks_exact(size).map(|record| {
+                    let column = &mut columns[*column];
+                    column.values.reserve_exact(n);
+                    for record in body[..n * size].chunks_exact(size) {
                         let bytes = record.get(offset..).unwrap_or_default();
-                        ty.decode(bytes, big_endian).unwrap_or(f64::NAN) as f32
-                    }));
+                        column.push(ty.decode(bytes, big_endian).unwrap_or(f64::NAN));
+                    }
                     offset += ty.size();
                 }
             }
@@ -201,8 +201,7 @@ fn read_binary(
             for found in 0..vertex.count {
                 let walked = walk_record(&vertex.properties, body, pos, big_endian, |index, ty, bytes| {
                     if let Some(Some(column)) = slots.get(index) {
-                        let value = ty.decode(bytes, big_endian).unwrap_or(f64::NAN);
-                        columns[*column].values.push(value as f32);
+                        columns[*column].push(ty.decode(bytes, big_endian).unwrap_or(f64::NAN));
                     }
                 });
                 pos = match walked {

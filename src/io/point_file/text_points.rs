@@ -39,8 +39,7 @@ fn is_count_line(values: &[&str]) -> bool {
 
 /// The first data row fixes the width and the names; the rest fill the columns.
 struct Rows {
-    names: Vec<String>,
-    values: Vec<Vec<f32>>,
+    columns: Vec<RawColumn>,
     first_line: usize,
 }
 
@@ -84,7 +83,7 @@ pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTa
             }
         }
         if let Some(rows) = &rows {
-            let width = rows.values.len();
+            let width = rows.columns.len();
             if values.len() != width {
                 if is_pts && width >= 3 && is_count_line(&values) {
                     continue;
@@ -95,18 +94,17 @@ pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTa
         }
         push_row(path, &mut rows, names, header.as_ref(), line_no, &values)?;
     }
-    let columns: Vec<(String, Vec<f32>)> = match rows {
-        Some(rows) => rows.names.into_iter().zip(rows.values).collect(),
+    let raw: Vec<RawColumn> = match rows {
+        Some(rows) => rows.columns,
         None => {
             let names = match (names, header) {
                 (Some(names), _) => names.to_vec(),
                 (None, Some((_, header))) => header,
                 (None, None) => ["x", "y", "z"].map(String::from).to_vec(),
             };
-            names.into_iter().map(|name| (name, Vec::new())).collect()
+            names.into_iter().map(|name| RawColumn::new(name, Range::Free)).collect()
         }
     };
-    let raw = columns.into_iter().map(|(name, values)| RawColumn { name, values, range: Range::Free }).collect();
     into_table(path, PointFormat::Text, [0.0; 3], raw)
 }
 
@@ -141,11 +139,11 @@ fn push_row(
                 }
                 (None, None) => default_names(path, width)?,
             };
-            rows.insert(Rows { names, values: vec![Vec::new(); width], first_line: line })
+            rows.insert(Rows { columns: names.into_iter().map(|name| RawColumn::new(name, Range::Free)).collect(), first_line: line })
         }
     };
-    for (column, text) in rows.values.iter_mut().zip(values) {
-        let value = text.parse::<f32>().map_err(|_| bad(format!("`{text}` is not a number")))?;
+    for (column, text) in rows.columns.iter_mut().zip(values) {
+        let value = text.parse::<f64>().map_err(|_| bad(format!("`{text}` is not a number")))?;
         column.push(value);
     }
     Ok(())
