@@ -25,6 +25,7 @@
 //! assert_eq!(h.dims(), [4, 8]);
 //! ```
 
+pub mod checkpoint;
 pub mod device;
 pub mod error;
 pub mod eval;

@@ -5,11 +5,11 @@ use std::path::Path;
 
 use burn::tensor::Device;
 
-use crate::config::{Experiment, ModelSpec, Overrides};
+use crate::config::{Experiment, Overrides};
 use crate::data::PointRecipe;
 use crate::error::{PccnError, Result};
 use crate::models::{SegmentationNet, ShapeClassifier, build_classifier, build_segmentation_model};
-use crate::train::Checkpoint;
+use crate::checkpoint::Checkpoint;
 
 /// A checkpoint opened with its experiment.
 pub struct TrainedRun {
@@ -74,14 +74,9 @@ impl TrainedRun {
 
     /// The segmentation network with the checkpoint's weights.
     pub fn segmentation_network(&self, device: &Device) -> Result<SegmentationNet> {
-        let spec = self.experiment.spec();
-        // A 3D-FCN + PCCN's weights all come from its checkpoint: do not read init_from again.
-        let mut model_spec = spec.model.clone();
-        if let ModelSpec::FcnPccn { init_from, .. } = &mut model_spec {
-            *init_from = None;
-        }
+        // Every weight (a 3D-FCN + PCCN's FCN part included) comes from the checkpoint.
         let feature_dim = self.point_recipe()?.feature_dim();
-        let model = build_segmentation_model(&model_spec, feature_dim, self.experiment.classes(), device)?;
+        let model = build_segmentation_model(&self.experiment.spec().model, feature_dim, self.experiment.classes(), device)?;
         self.checkpoint.load_model(model)
     }
 

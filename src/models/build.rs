@@ -15,6 +15,25 @@ pub fn model_size<M: Module>(model: &M) -> (usize, f64) {
 }
 
 /// The 3D-FCN of a spec, reading `channels` occupancy channels and predicting `outputs`.
+/// A trained 3D-FCN's backbone and first fully convolutional layer, read from `checkpoint` (a
+/// run of a `VoxelFcn` experiment with the same `fcn` settings and classes).
+///
+/// # Errors
+/// A checkpoint that cannot be read or whose weights do not fit a 3D-FCN of `fcn`.
+pub fn trained_fcn_features(checkpoint: &std::path::Path, fcn: &VoxelFcnSpec, classes: usize, device: &Device) -> Result<VoxelFeatures> {
+    let opened = crate::checkpoint::Checkpoint::open(checkpoint)?;
+    // Loaded as the training run saved it: a segmentation network holding a 3D-FCN.
+    let trained = opened
+        .load_model(SegmentationNet::Fcn(fcn_config(fcn, 1, classes).init(device)))
+        .map_err(|e| PccnError::format(checkpoint, format!("init_from must be a 3D-FCN checkpoint with the same fcn settings: {e}")))?;
+    match trained {
+        SegmentationNet::Fcn(fcn) => Ok(fcn.features),
+        SegmentationNet::Indoor(_) | SegmentationNet::Driving(_) | SegmentationNet::FcnPccn(_) | SegmentationNet::PointNet(_) => {
+            Err(PccnError::format(checkpoint, "init_from must be a 3D-FCN checkpoint"))
+        }
+    }
+}
+
 fn fcn_config(spec: &VoxelFcnSpec, channels: usize, outputs: usize) -> VoxelFcnConfig {
     let b = &spec.backbone;
     let backbone = ResNet3dConfig::new(channels)
@@ -28,12 +47,21 @@ fn fcn_config(spec: &VoxelFcnSpec, channels: usize, outputs: usize) -> VoxelFcnC
 }
 
 /// Builds the segmentation network an experiment names, for `in_features` inputs and `classes`
-/// outputs. A 3D-FCN + PCCN with `init_from` starts from that trained 3D-FCN's weights.
+/// outputs, freshly initialised; reads no file (a 3D-FCN + PCCN's `init_from` is resolved where
+/// training starts, see [`build_segmentation_model_with`]).
 ///
 /// # Errors
-/// A model that is not a segmentation network, or an `init_from` checkpoint that cannot be read
-/// or does not fit.
+/// A model that is not a segmentation network.
 pub fn build_segmentation_model(spec: &ModelSpec, in_features: usize, classes: usize, device: &Device) -> Result<SegmentationNet> {
+    build_segmentation_model_with(spec, in_features, classes, None, device)
+}
+
+/// [`build_segmentation_model`], a 3D-FCN + PCCN taking `fcn_features` (a trained 3D-FCN's
+/// backbone and first layer) instead of fresh ones.
+///
+/// # Errors
+/// A model that is not a segmentation network.
+pub fn build_segmentation_model_with(spec: &ModelSpec, in_features: usize, classes: usize, fcn_features: Option<VoxelFeatures>, device: &Device) -> Result<SegmentationNet> {
     Ok(match spec {
         ModelSpec::IndoorPccn { layers, hidden, last, kernel_hidden, residual } => SegmentationNet::Indoor(
             IndoorPccnConfig::new(in_features, classes)
@@ -52,24 +80,12 @@ pub fn build_segmentation_model(spec: &ModelSpec, in_features: usize, classes: u
                 .init(device),
         ),
         ModelSpec::VoxelFcn { fcn } => SegmentationNet::Fcn(fcn_config(fcn, 1, classes).init(device)),
-        ModelSpec::FcnPccn { fcn, layers, hidden, kernel_hidden, init_from } => {
+        ModelSpec::FcnPccn { fcn, layers, hidden, kernel_hidden, .. } => {
             let config = FcnPccnConfig::new(fcn_config(fcn, 1, classes), in_features)
                 .with_layers(*layers)
                 .with_hidden(*hidden)
                 .with_kernel_hidden(kernel_hidden.clone());
-            let features = match init_from {
-                None => config.fcn.init_features(device),
-                Some(path) => {
-                    let checkpoint = crate::train::Checkpoint::open(path)?;
-                    let trained = checkpoint.load_model(SegmentationNet::Fcn(config.fcn.init(device))).map_err(|e| {
-                        PccnError::format(path, format!("init_from must be a 3D-FCN checkpoint with the same fcn settings: {e}"))
-                    })?;
-                    match trained {
-                        SegmentationNet::Fcn(fcn) => fcn.features,
-                        _ => unreachable!("loaded into a 3D-FCN"),
-                    }
-                }
-            };
+            let features = fcn_features.unwrap_or_else(|| config.fcn.init_features(device));
             SegmentationNet::FcnPccn(config.init_with(features, device))
         }
         ModelSpec::PointNet { local, global, head, head_batch_norm } => SegmentationNet::PointNet(

@@ -10,7 +10,7 @@ mod pointnet;
 mod segmentation_net;
 mod voxel_fcn;
 
-pub use build::{build_classifier, build_flow_model, build_segmentation_model, model_grid, model_size};
+pub use build::{build_classifier, build_flow_model, build_segmentation_model, build_segmentation_model_with, model_grid, model_size, trained_fcn_features};
 pub use driving_pccn::{DrivingPccn, DrivingPccnConfig};
 pub use fcn_pccn::{FcnPccn, FcnPccnConfig};
 pub use flow_net::{FlowNet, FlowNetConfig};

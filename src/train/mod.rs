@@ -1,6 +1,5 @@
 //! Training: the loop, the loss, the learning-rate schedule, checkpoints and exact resume.
 
-mod checkpoint;
 mod classification_task;
 mod flow_task;
 mod loss;
@@ -11,7 +10,8 @@ mod segmentation_task;
 mod task;
 mod trainer;
 
-pub use checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState};
+// Checkpoints are read by evaluation and prediction too; they live in `crate::checkpoint`.
+pub use crate::checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState};
 pub use loss::{class_weights, cross_entropy};
 pub use progress::Progress;
 pub use run_folder::RunFolder;

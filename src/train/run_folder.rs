@@ -2,7 +2,7 @@
 //! newest checkpoint: nothing, a finished run of the same experiment (nothing to train), an
 //! unfinished one (`--resume` continues it), or a run of another experiment.
 
-use super::checkpoint::{Checkpoint, CheckpointStore};
+use crate::checkpoint::{Checkpoint, CheckpointStore};
 use crate::config::{Difference, Experiment, Overrides, first_difference};
 use crate::error::{PccnError, Result};
 

@@ -3,7 +3,7 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::checkpoint::data_order_seed;
+use crate::checkpoint::data_order_seed;
 use super::loss::{class_weights, cross_entropy};
 use super::task::{TrainingTask, Validation, percent};
 use crate::config::Experiment;
@@ -13,7 +13,7 @@ use crate::data::{ExampleCache, ExampleSpec, SegmentationCloud, SegmentationData
 use crate::error::{PccnError, Result};
 use crate::eval::evaluate_segmentation;
 use crate::geometry::{Neighborhood, VoxelGrid};
-use crate::models::{SegmentationNet, build_segmentation_model, model_grid};
+use crate::models::{SegmentationNet, model_grid};
 
 /// A segmentation experiment's data, listed.
 pub struct SegmentationTask<'a> {
@@ -68,7 +68,15 @@ impl TrainingTask for SegmentationTask<'_> {
     }
 
     fn build(&self, device: &Device) -> Result<SegmentationNet> {
-        build_segmentation_model(&self.experiment.spec().model, self.dataset.feature_dim, self.experiment.classes(), device)
+        let spec = &self.experiment.spec().model;
+        let classes = self.experiment.classes();
+        // A 3D-FCN + PCCN starts from a trained 3D-FCN: read here, when training starts, and
+        // nowhere else (evaluation loads every weight from the run's own checkpoint).
+        let fcn_features = match spec {
+            crate::config::ModelSpec::FcnPccn { fcn, init_from: Some(path), .. } => Some(crate::models::trained_fcn_features(path, fcn, classes, device)?),
+            _ => None,
+        };
+        crate::models::build_segmentation_model_with(spec, self.dataset.feature_dim, classes, fcn_features, device)
     }
 
     fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Self::Batch> {

@@ -9,7 +9,7 @@ use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 
-use super::checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState, data_order_seed};
+use crate::checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState, data_order_seed};
 use super::classification_task::ClassificationTask;
 use super::flow_task::FlowTask;
 use super::progress::Progress;
