@@ -195,6 +195,12 @@ fn folder_files_with_bad_labels_or_fields_name_the_file() {
     let error = pccn::data::list_segmentation(&experiment).map(|_| ()).unwrap_err().to_string();
     assert!(error.contains("has no label field `semantic`") && error.contains("x, y, z"), "{error}");
 
+    // Only a train/ folder: empty validation and test splits.
+    std::fs::remove_dir_all(root.join("test")).unwrap();
+    let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
+    let dataset = pccn::data::list_segmentation(&experiment).unwrap();
+    assert_eq!((dataset.train.len(), dataset.val.len(), dataset.test.len()), (1, 0, 0));
+
     // Checks before any file is read: too few classes, an ignore label that is a class.
     let text = folder_config(&root, &dir.join("run")).replace("features: [Xyz, Rgb],", "features: [Xyz, Rgb], ignore_label: 2,");
     let error = Experiment::from_source(&config, &text, &Overrides::default()).unwrap_err();

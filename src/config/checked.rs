@@ -417,8 +417,8 @@ impl Checker<'_> {
                 }
                 self.data_folder(
                     &folder.root,
-                    |r| ["train", "test"].iter().any(|s| r.join(s).is_dir()) || folder.train.is_some(),
-                    "train/, val/ (optional) and test/ folders of point files (.ply, .las, .laz, .xyz, .txt, .csv, .npy, .bin), or dataset.train/val/test lists",
+                    |r| r.join("train").is_dir() || folder.train.is_some(),
+                    "a train/ folder of point files (.ply, .las, .laz, .xyz, .txt, .csv, .npy, .bin), val/ and test/ beside it (both optional), or dataset.train/val/test lists",
                     "your own files: one labelled cloud per file",
                 )
             }

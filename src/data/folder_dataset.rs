@@ -49,7 +49,7 @@ pub struct FolderDataset {
     /// Explicit validation files instead of `ROOT/val` (an absent `val/` folder: none).
     #[serde(default)]
     pub val: Option<Vec<PathBuf>>,
-    /// Explicit test files instead of `ROOT/test`.
+    /// Explicit test files instead of `ROOT/test` (an absent `test/` folder: none).
     #[serde(default)]
     pub test: Option<Vec<PathBuf>>,
     /// Where the dataset index is kept (default `checkpoints/cache/folder`).
@@ -105,7 +105,8 @@ impl FolderDataset {
     }
 
     /// The files of one split (`"train"`, `"val"`, `"test"`): the explicit list, or the readable
-    /// files of `ROOT/<split>` in name order. A missing `val/` is an empty split.
+    /// files of `ROOT/<split>` in name order. A missing `val/` or `test/` is an empty split;
+    /// `train/` must be there.
     pub fn files(&self, split: &str) -> Result<Vec<PathBuf>> {
         let listed = match split {
             "train" => &self.train,
@@ -117,7 +118,7 @@ impl FolderDataset {
         }
         let dir = self.root.join(split);
         if !dir.is_dir() {
-            if split == "val" {
+            if split != "train" {
                 return Ok(Vec::new());
             }
             return Err(PccnError::format(&dir, format!("missing: a folder dataset reads its {split} files from here (or set dataset.{split} to a list of files)")));
