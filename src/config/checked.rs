@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use super::config_error::{ConfigError, Location, locate};
 use super::field_setting::{FieldSetting, set_field};
+use super::some_wrappers::blank_some_wrappers;
 use super::spec::{ClassWeights, DatasetSpec, ExperimentFile, LrSchedule, ModelSpec};
 use crate::device::DeviceChoice;
 use crate::geometry::NeighborWindow;
@@ -45,11 +46,7 @@ impl Experiment {
         // Optional fields are written bare (`output: "runs/a"`), not as `Some("runs/a")`.
         let mut spec: ExperimentFile = parse_experiment(text).map_err(|e| ConfigError::Parse {
             at: Location { path: path.to_path_buf(), line_col: Some((e.span.start.line, e.span.start.col)) },
-            message: if text.contains("Some((") {
-                format!("{}; write optional values bare (`test_area_cut: (axis: Y, train_fraction: 0.5)`), not as `Some((...))`", e.code)
-            } else {
-                e.code.to_string()
-            },
+            message: e.code.to_string(),
         })?;
         let checker = Checker { path, text };
         apply_overrides(&mut spec, overrides, &checker)?;
@@ -93,13 +90,10 @@ fn ron_options() -> ron::Options {
 }
 
 /// Parses an experiment. Unwrapping newtype variants also unwraps `Some(...)`, so a struct
-/// written `Some((axis: Y, ...))` (files and saved runs from before) only parses without it:
-/// such text is read the old way when the new one fails. The error is the new way's.
+/// written `Some((axis: Y, ...))` (files and saved runs from before) has the wrapper blanked
+/// first ([`blank_some_wrappers`]; positions in errors stay right).
 fn parse_experiment(text: &str) -> Result<ExperimentFile, ron::error::SpannedError> {
-    ron_options().from_str(text).or_else(|error| {
-        let legacy = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        legacy.from_str(text).map_err(|_| error)
-    })
+    ron_options().from_str(&blank_some_wrappers(text))
 }
 
 /// The experiment as RON in the layout [`ron_options`] reads (newtype variants unwrapped),

@@ -6,6 +6,7 @@ mod config_error;
 mod difference;
 mod field_setting;
 mod find;
+mod some_wrappers;
 mod spec;
 
 pub use checked::{Experiment, Overrides};
