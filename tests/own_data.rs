@@ -187,9 +187,15 @@ fn folder_files_with_bad_labels_or_fields_name_the_file() {
     let error = train(&experiment, &TrainOptions { quiet: true, ..TrainOptions::default() }).unwrap_err().to_string();
     assert!(error.contains("bad_label.ply") && error.contains("point 7: label 40 is not a class"), "{error}");
 
-    // A label field by another name.
     std::fs::remove_file(root.join("train/bad_label.ply")).unwrap();
     write_binary_ply(&root.join("train/good.ply"), &room(2));
+
+    // The label field named as CloudCompare wrote it is found under the name the reader gives it.
+    let text = folder_config(&root, &dir.join("run")).replace("features: [Xyz, Rgb],", "features: [Xyz, Rgb], label: \"scalar_label\",");
+    let experiment = Experiment::from_source(&config, &text, &Overrides::default()).unwrap();
+    assert_eq!(pccn::data::list_segmentation(&experiment).unwrap().test.len(), 1);
+
+    // A label field by another name.
     let text = folder_config(&root, &dir.join("run")).replace("features: [Xyz, Rgb],", "features: [Xyz, Rgb], label: \"semantic\",");
     let experiment = Experiment::from_source(&config, &text, &Overrides::default()).unwrap();
     let error = pccn::data::list_segmentation(&experiment).map(|_| ()).unwrap_err().to_string();

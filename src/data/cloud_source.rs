@@ -134,10 +134,9 @@ fn cut_room(room: S3disRoom, cut: &RoomCut, low_side: bool) -> S3disRoom {
 /// A room as the network sees it: features `x - cx, y - cy, z - z_min, r, g, b` with the
 /// origin at the centre of the room's floor.
 fn s3dis_cloud(room: S3disRoom) -> SegmentationCloud {
-    let points = RawPoints { positions: &room.positions, colours: Some(&room.colours), intensity: None };
-    let mut cloud = PointRecipe::indoor().cloud(&room.name.replace('/', "_"), &points, room.labels);
+    let points = RawPoints { positions: room.positions, colours: Some(&room.colours), intensity: None };
+    let (cloud, _) = PointRecipe::indoor().cloud(&room.name.replace('/', "_"), points, room.labels);
     debug_assert_eq!(cloud.feature_dim, S3DIS_FEATURES);
-    cloud.xyz_feature_origin = cloud.xyz_feature_origin.or(Some([0.0; 3]));
     cloud
 }
 
@@ -145,8 +144,8 @@ fn s3dis_cloud(room: S3disRoom) -> SegmentationCloud {
 fn scan_cloud(scan: &[f32], labels: Vec<u32>, crop: Option<CropBox>) -> SegmentationCloud {
     let positions: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let intensity: Vec<f32> = scan.chunks_exact(4).map(|p| p[3]).collect();
-    let points = RawPoints { positions: &positions, colours: None, intensity: Some(&intensity) };
-    let cloud = PointRecipe::lidar(crop).cloud("", &points, labels);
+    let points = RawPoints { positions, colours: None, intensity: Some(&intensity) };
+    let (cloud, _) = PointRecipe::lidar(crop).cloud("", points, labels);
     debug_assert_eq!(cloud.feature_dim, SCAN_FEATURES);
     cloud
 }

@@ -165,13 +165,19 @@ impl FolderCloud {
     /// ignore label). Errors name the file, and the row of a label that is not a class.
     pub fn read(&self, name: &str) -> Result<SegmentationCloud> {
         let table = read_point_file(&self.path, &self.read_options())?;
-        if !table.has(&self.label) {
+        // The readers drop CloudCompare's `scalar_` prefix: `scalar_label` is read as `label`.
+        let lower = self.label.to_lowercase();
+        let label = [self.label.as_str(), lower.as_str(), lower.strip_prefix("scalar_").unwrap_or(&lower)]
+            .into_iter()
+            .find(|name| table.has(name))
+            .unwrap_or(&self.label);
+        if !table.has(label) {
             return Err(PccnError::format(
                 &self.path,
                 format!("has no label field `{}` (its fields: {}); set dataset.label", self.label, table.names().join(", ")),
             ));
         }
-        let mut labels = table.labels(&self.label)?;
+        let mut labels = table.labels(label)?;
         for (row, label) in labels.iter_mut().enumerate() {
             if Some(*label) == self.ignore_label {
                 *label = IGNORE_LABEL;

@@ -38,7 +38,7 @@ pub use flow_splits::{FlowSample, FlowSplits, flow_sample, load_flow};
 pub use indoor_classes::{INDOOR_CLASSES, IndoorClass};
 pub use kitti_poses::{RigidTransform, read_poses, read_velodyne_to_camera, static_flow, velodyne_motion};
 pub use kitti_tracking::{TrackingCalib, Tracklet, ego_motion, read_oxts_poses, read_tracking_calib, read_tracklets, tracking_flow};
-pub use modelnet::{ClassifiedCloud, ModelNetSplit, load_modelnet, load_modelnet_folders};
+pub use modelnet::{ClassifiedCloud, ModelNetSplit, load_modelnet, load_modelnet_folders, modelnet_class_names};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use s3dis_cache::{CacheOutcome, read_s3dis_room_cached};
 pub use s3dis::{S3disRoom, read_s3dis_annotation, read_s3dis_room, s3dis_class};

@@ -38,13 +38,8 @@ pub fn load_modelnet(root: &Path, split: &str, points: usize, seed: u64) -> Resu
     load_modelnet_folders(&[root], split, points, seed)
 }
 
-/// [`load_modelnet`] over several folders of the same layout (ModelNet10 beside ModelNet40):
-/// classes of the same name are one class, class names are sorted over all folders, and the
-/// shapes come folder by folder.
-///
-/// # Errors
-/// As [`load_modelnet`], for any of the folders.
-pub fn load_modelnet_folders(roots: &[&Path], split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
+/// The class folders of every root and the class names over all of them, sorted.
+fn class_folders(roots: &[&Path]) -> Result<(Vec<Vec<PathBuf>>, Vec<String>)> {
     let mut folders: Vec<Vec<PathBuf>> = Vec::new();
     for root in roots {
         let classes: Vec<PathBuf> = sorted_entries(root)?.into_iter().filter(|p| p.is_dir()).collect();
@@ -53,10 +48,27 @@ pub fn load_modelnet_folders(roots: &[&Path], split: &str, points: usize, seed: 
         }
         folders.push(classes);
     }
+    let mut names: Vec<String> = folders.iter().flatten().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+    names.sort();
+    names.dedup();
+    Ok((folders, names))
+}
+
+/// The class names of ModelNet folders (as [`load_modelnet_folders`] numbers them), reading only
+/// the folder listing.
+pub fn modelnet_class_names(roots: &[&Path]) -> Result<Vec<String>> {
+    Ok(class_folders(roots)?.1)
+}
+
+/// [`load_modelnet`] over several folders of the same layout (ModelNet10 beside ModelNet40):
+/// classes of the same name are one class, class names are sorted over all folders, and the
+/// shapes come folder by folder.
+///
+/// # Errors
+/// As [`load_modelnet`], for any of the folders.
+pub fn load_modelnet_folders(roots: &[&Path], split: &str, points: usize, seed: u64) -> Result<ModelNetSplit> {
+    let (folders, class_names) = class_folders(roots)?;
     let name_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut class_names: Vec<String> = folders.iter().flatten().map(|p| name_of(p)).collect();
-    class_names.sort();
-    class_names.dedup();
     let mut clouds = Vec::new();
     for dir in folders.iter().flatten() {
         let class = class_names.binary_search(&name_of(dir)).expect("every folder name is listed");

@@ -61,10 +61,11 @@ pub struct PointRecipe {
     pub crop: Option<CropBox>,
 }
 
-/// Raw per-point values, `[n, 3]` positions and the optional attributes.
+/// Raw per-point values: `[n, 3]` positions (moved into the cloud when nothing is cropped)
+/// and the optional attributes.
 pub struct RawPoints<'a> {
     /// `[n, 3]`
-    pub positions: &'a [f32],
+    pub positions: Vec<f32>,
     /// `[n, 3]` in 0..=1
     pub colours: Option<&'a [f32]>,
     /// `[n]`
@@ -108,26 +109,30 @@ impl PointRecipe {
         Some(positions.chunks_exact(3).enumerate().filter(|(_, p)| crop.contains(p)).map(|(i, _)| i).collect())
     }
 
-    /// The network's input for `points` (after the crop). `labels` are per input point.
+    /// The network's input for `points` (after the crop), and the input rows it holds (`None`:
+    /// every row). `labels` are per input point.
     ///
     /// # Panics
     /// When a feature the recipe needs is `None`: [`PointRecipe::from_table`] checks first.
-    pub fn cloud(&self, name: &str, points: &RawPoints, labels: Vec<u32>) -> SegmentationCloud {
-        let n = points.positions.len() / 3;
-        let kept = self.kept_rows(points.positions);
-        let rows: Box<dyn Iterator<Item = usize> + '_> = match &kept {
-            Some(rows) => Box::new(rows.iter().copied()),
-            None => Box::new(0..n),
+    pub fn cloud(&self, name: &str, points: RawPoints, labels: Vec<u32>) -> (SegmentationCloud, Option<Vec<usize>>) {
+        let kept = self.kept_rows(&points.positions);
+        let (positions, labels) = match &kept {
+            None => (points.positions, labels),
+            Some(rows) => (
+                rows.iter().flat_map(|&i| points.positions[i * 3..i * 3 + 3].iter().copied()).collect(),
+                rows.iter().map(|&i| labels[i]).collect(),
+            ),
         };
-        let rows: Vec<usize> = rows.collect();
-        let positions: Vec<f32> = rows.iter().flat_map(|&i| points.positions[i * 3..i * 3 + 3].iter().copied()).collect();
+        let input_row = |r: usize| kept.as_ref().map_or(r, |rows| rows[r]);
         let origin = match self.xyz_origin {
             XyzOrigin::AsRead => [0.0; 3],
             XyzOrigin::FloorCentre => floor_centre(&positions),
         };
         let dim = self.feature_dim();
-        let mut features = Vec::with_capacity(rows.len() * dim);
-        for (r, &i) in rows.iter().enumerate() {
+        let n = positions.len() / 3;
+        let mut features = Vec::with_capacity(n * dim);
+        for r in 0..n {
+            let i = input_row(r);
             for feature in &self.features {
                 match feature {
                     PointFeature::Xyz => features.extend((0..3).map(|a| positions[r * 3 + a] - origin[a])),
@@ -136,18 +141,15 @@ impl PointRecipe {
                 }
             }
         }
-        let labels = match &kept {
-            Some(rows) => rows.iter().map(|&i| labels[i]).collect(),
-            None => labels,
-        };
-        SegmentationCloud {
+        let cloud = SegmentationCloud {
             name: name.to_string(),
             positions,
             features,
             feature_dim: dim,
             xyz_feature_origin: self.features.first().filter(|f| **f == PointFeature::Xyz).map(|_| origin),
             labels,
-        }
+        };
+        (cloud, kept)
     }
 
     /// The network's input for a point file, and the rows of the file it holds (`None`: every
@@ -178,12 +180,10 @@ impl PointRecipe {
                 ));
             }
         }
-        let n = table.len();
-        let labels = labels.unwrap_or_else(|| vec![0; n]);
-        let points = RawPoints { positions: &positions, colours: colours.as_deref(), intensity };
+        let labels = labels.unwrap_or_else(|| vec![0; table.len()]);
+        let points = RawPoints { positions, colours: colours.as_deref(), intensity };
         let name = table.path.file_stem().map_or_else(|| "cloud".to_string(), |s| s.to_string_lossy().into_owned());
-        let cloud = self.cloud(&name, &points, labels);
-        Ok((cloud, self.kept_rows(&positions)))
+        Ok(self.cloud(&name, points, labels))
     }
 }
 

@@ -51,27 +51,20 @@ fn as_cloud(shape: ClassifiedCloud, sampling: usize) -> SegmentationCloud {
     }
 }
 
-/// Loads the experiment's ModelNet folder: `train_samples` samplings of every training mesh,
-/// `test_samples` of every test mesh.
+/// Loads the experiment's shapes (ModelNet or a shape folder): `train_samples` samplings of
+/// every training shape, `test_samples` of every test shape.
 pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
     let seed = experiment.spec().training.seed;
-    let (root, train_samples, test_samples) = match &experiment.spec().dataset {
-        DatasetSpec::ModelNet40 { root, train_samples, test_samples, .. } => (root, train_samples, test_samples),
-        DatasetSpec::ShapeFolder(shapes) => (&shapes.root, &shapes.train_samples, &shapes.test_samples),
+    // How one split of the dataset is sampled once, with a given seed.
+    type LoadSplit<'a> = Box<dyn Fn(&str, u64) -> Result<super::ModelNetSplit> + 'a>;
+    let (root, train_samples, test_samples, load_one): (&std::path::Path, usize, usize, LoadSplit) = match &experiment.spec().dataset {
+        DatasetSpec::ModelNet40 { root, also, points, train_samples, test_samples } => {
+            let folders: Vec<&std::path::Path> = std::iter::once(root.as_path()).chain(also.iter().map(|p| p.as_path())).collect();
+            (root, *train_samples, *test_samples, Box::new(move |split, seed| load_modelnet_folders(&folders, split, *points, seed)))
+        }
+        DatasetSpec::ShapeFolder(shapes) => (&shapes.root, shapes.train_samples, shapes.test_samples, Box::new(|split, seed| shapes.load(split, seed))),
         DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) | DatasetSpec::SceneFlow { .. } => {
             return Err(PccnError::Unsupported(format!("{}: not a shape-classification experiment", experiment.path().display())));
-        }
-    };
-    let load_one = |split: &str, seed: u64| -> Result<super::ModelNetSplit> {
-        match &experiment.spec().dataset {
-            DatasetSpec::ModelNet40 { root, also, points, .. } => {
-                let folders: Vec<&std::path::Path> = std::iter::once(root.as_path()).chain(also.iter().map(|p| p.as_path())).collect();
-                load_modelnet_folders(&folders, split, *points, seed)
-            }
-            DatasetSpec::ShapeFolder(shapes) => shapes.load(split, seed),
-            DatasetSpec::SyntheticRooms { .. } | DatasetSpec::S3dis { .. } | DatasetSpec::SemanticKitti { .. } | DatasetSpec::Folder(_) | DatasetSpec::SceneFlow { .. } => {
-                Err(PccnError::Unsupported("not a shape-classification experiment".to_string()))
-            }
         }
     };
     let load = |split: &str, samples: usize, salt: u64| -> Result<(Vec<SegmentationCloud>, Vec<String>)> {
@@ -84,8 +77,8 @@ pub fn load_shapes(experiment: &Experiment) -> Result<ShapeSplits> {
         }
         Ok((clouds, names))
     };
-    let (train, class_names) = load("train", *train_samples, 1)?;
-    let (test, _) = load("test", *test_samples, 2)?;
+    let (train, class_names) = load("train", train_samples, 1)?;
+    let (test, _) = load("test", test_samples, 2)?;
     if train.is_empty() || test.is_empty() {
         return Err(PccnError::format(root, "needs shapes in both the train and the test split"));
     }

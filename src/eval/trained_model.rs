@@ -46,16 +46,8 @@ impl TrainedRun {
             crate::config::DatasetSpec::Folder(folder) => folder.classes.clone(),
             // Checkpoints from before class names were saved: the class folders, if still there.
             crate::config::DatasetSpec::ModelNet40 { root, also, .. } => {
-                let mut names: Vec<String> = std::iter::once(root)
-                    .chain(also)
-                    .filter_map(|r| crate::io::sorted_entries(r).ok())
-                    .flatten()
-                    .filter(|p| p.join("train").is_dir() || p.join("test").is_dir())
-                    .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                    .collect();
-                names.sort();
-                names.dedup();
-                if names.is_empty() { (0..classes).map(|c| format!("class {c}")).collect() } else { names }
+                let roots: Vec<&Path> = std::iter::once(root).chain(also).map(|p| p.as_path()).collect();
+                crate::data::modelnet_class_names(&roots).unwrap_or_else(|_| (0..classes).map(|c| format!("class {c}")).collect())
             }
             crate::config::DatasetSpec::ShapeFolder(shapes) => shapes.class_names().unwrap_or_else(|_| (0..classes).map(|c| format!("class {c}")).collect()),
             crate::config::DatasetSpec::SceneFlow { .. } => Vec::new(),
