@@ -34,6 +34,10 @@ pub enum PccnError {
     /// A device name that pccn does not know.
     #[error("unknown device `{0}` (expected one of: {list})", list = crate::device::DeviceChoice::NAMES.join(", "))]
     UnknownDevice(String),
+
+    /// A device that this build or this machine does not have, and why.
+    #[error("device {device} is not available: {reason}")]
+    DeviceUnavailable { device: String, reason: String },
 }
 
 impl PccnError {

@@ -17,7 +17,7 @@
 //! let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: 2 }).unwrap();
 //! assert_eq!(found.row(0).0, &[0, 1]);
 //!
-//! let device = DeviceChoice::Flex.device();
+//! let device = DeviceChoice::FLEX.device();
 //! let positions = Tensor::<2>::from_data(TensorData::new(xyz, [4, 3]), &device);
 //! let features = Tensor::<2>::ones([4, 5], &device);
 //! let layer = ContinuousConvConfig::new(5, 8).init(&device);

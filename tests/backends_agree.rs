@@ -55,12 +55,12 @@ fn check_agreement(points: usize, window: NeighborWindow, form: KernelForm, f: u
     let cloud = CloudBatch { coords: coords.clone(), dim: 3, offsets: vec![0, half, points] };
     let found = search_neighbors(&cloud, &cloud, window).unwrap();
 
-    let reference_device = DeviceChoice::Flex.autodiff_device();
+    let reference_device = DeviceChoice::FLEX.autodiff_device();
     reference_device.seed(3);
     let layer = ContinuousConvConfig::new(f, o).with_kernel_hidden(vec![16]).with_form(form).init(&reference_device);
 
-    let reference = evaluate(&layer, DeviceChoice::Flex, &features, &coords, &found, f);
-    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+    let reference = evaluate(&layer, DeviceChoice::FLEX, &features, &coords, &found, f);
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::FLEX) {
         let other = evaluate(&layer, device, &features, &coords, &found, f);
         for ((name, a), (_, b)) in reference.iter().zip(&other) {
             assert_close(&format!("{name}: flex vs {device} ({points} points, {window:?}, {form:?})"), a, b, 2e-4);
@@ -106,8 +106,8 @@ fn long_axis_bias_and_max_pool_agree_beyond_65536_rows() {
         let grads = loss.backward();
         vec![host(pooled), host(bias.grad(&grads).unwrap()), host(xt.grad(&grads).unwrap())]
     };
-    let reference = run(DeviceChoice::Flex);
-    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+    let reference = run(DeviceChoice::FLEX);
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::FLEX) {
         let other = run(device);
         for (name, (a, b)) in ["max pool", "bias gradient", "input gradient"].iter().zip(reference.iter().zip(&other)) {
             assert_close(&format!("{name}: flex vs {device} over {rows} rows"), a, b, 2e-4);
@@ -136,7 +136,7 @@ fn a_training_step_with_batch_norm_agrees_beyond_100000_points() {
         ContinuousConvConfig::new(f, o).with_kernel_hidden(vec![8]).with_kernel_activation(pccn::nn::KernelActivation::Tanh),
     )
     .with_relu(false);
-    let reference_device = DeviceChoice::Flex.autodiff_device();
+    let reference_device = DeviceChoice::FLEX.autodiff_device();
     reference_device.seed(5);
     let pristine = config.init(&reference_device);
 
@@ -169,8 +169,8 @@ fn a_training_step_with_batch_norm_agrees_beyond_100000_points() {
         results.push(("running variance".into(), host(norm.running_var.value_sync())));
         results
     };
-    let reference = run(DeviceChoice::Flex);
-    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+    let reference = run(DeviceChoice::FLEX);
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::FLEX) {
         let other = run(device);
         for ((name, a), (_, b)) in reference.iter().zip(&other) {
             // The kernel's first layer sums its weight gradient over all 401,408 neighbour

@@ -100,7 +100,8 @@ fn a_missing_data_folder_says_what_belongs_there_and_where_it_comes_from() {
 #[test]
 fn overrides_are_applied_and_saved_with_the_run() {
     let overrides = Overrides {
-        device: Some(DeviceChoice::Ndarray),
+        device: Some(DeviceChoice::NDARRAY),
+        devices: Some(vec![DeviceChoice::FLEX, "wgpu:1".parse().unwrap()]),
         epochs: Some(3),
         output: Some(PathBuf::from("/tmp/somewhere")),
         data_root: None,
@@ -111,6 +112,10 @@ fn overrides_are_applied_and_saved_with_the_run() {
     assert_eq!(experiment.run_dir(), PathBuf::from("/tmp/somewhere"));
     let saved = experiment.to_ron();
     assert!(saved.contains("epochs: 3") && saved.contains("device: ndarray"), "{saved}");
+    assert!(saved.contains("devices: [") && saved.contains(r#""wgpu:1""#), "{saved}");
+    // The saved copy reads back the same.
+    let again = Experiment::from_source(&demo(), &saved, &Overrides::default()).unwrap();
+    assert_eq!(again.training_devices(), experiment.training_devices());
 
     // --data-root cannot apply to generated rooms.
     let overrides = Overrides { data_root: Some(PathBuf::from("/data")), ..Overrides::default() };

@@ -153,12 +153,12 @@ fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: Ne
 }
 
 fn wgpu_tested() -> bool {
-    common::test_devices().contains(&DeviceChoice::Wgpu)
+    common::test_devices().contains(&DeviceChoice::WGPU)
 }
 
 #[test]
 fn fused_matches_the_reference_on_cpu_backends_knn() {
-    for device in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+    for device in [DeviceChoice::FLEX, DeviceChoice::NDARRAY] {
         compare(device, KernelActivation::Relu, NeighborWindow::Knn { k: 24 }, true);
         compare(device, KernelActivation::Tanh, NeighborWindow::Knn { k: 24 }, false);
     }
@@ -168,7 +168,7 @@ fn fused_matches_the_reference_on_cpu_backends_knn() {
 fn fused_matches_the_reference_with_masked_slots() {
     // A radius window leaves some slots empty; the mask and the 1/|S| normalisation apply.
     let window = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
-    for device in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+    for device in [DeviceChoice::FLEX, DeviceChoice::NDARRAY] {
         compare(device, KernelActivation::Tanh, window, true);
         compare(device, KernelActivation::Relu, window, false);
     }
@@ -192,7 +192,7 @@ fn fused_forward_without_autodiff_matches() {
 
 #[test]
 fn unsupported_layers_fall_back_to_the_reference() {
-    let device = DeviceChoice::Flex.device();
+    let device = DeviceChoice::FLEX.device();
     let c = case(&device, 100, 80, 3, 4, NeighborWindow::Knn { k: 5 });
     // Two hidden kernel layers: not fused, same answer.
     let layer = ContinuousConvConfig::new(3, 4).with_kernel_hidden(vec![8, 8]).init(&device);
@@ -208,7 +208,7 @@ fn unsupported_layers_fall_back_to_the_reference() {
 #[test]
 fn fused_gradients_are_deterministic() {
     let window = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
-    for choice in [DeviceChoice::Flex, DeviceChoice::Ndarray] {
+    for choice in [DeviceChoice::FLEX, DeviceChoice::NDARRAY] {
         let device = choice.autodiff_device();
         device.seed(3);
         let c = case(&device, 3000, 2800, 6, 32, window);
@@ -230,7 +230,7 @@ fn fused_on_wgpu_matches_the_reference() {
         return;
     }
     let radius = NeighborWindow::Radius { radius: 0.55, max_neighbors: 24 };
-    compare_on(DeviceChoice::Flex, DeviceChoice::Wgpu, KernelActivation::Tanh, radius, false, false);
+    compare_on(DeviceChoice::FLEX, DeviceChoice::WGPU, KernelActivation::Tanh, radius, false, false);
     // ReLU with half the hidden units always on and half always off: both branches, no kink.
-    compare_on(DeviceChoice::Flex, DeviceChoice::Wgpu, KernelActivation::Relu, NeighborWindow::Knn { k: 24 }, true, true);
+    compare_on(DeviceChoice::FLEX, DeviceChoice::WGPU, KernelActivation::Relu, NeighborWindow::Knn { k: 24 }, true, true);
 }

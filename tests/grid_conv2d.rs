@@ -77,7 +77,7 @@ fn layer_from_discrete_kernel(weight: &[f32], f: usize, o: usize, bias: &[f32], 
 
 #[test]
 fn continuous_conv_on_a_grid_equals_conv2d() {
-    let device = pccn::DeviceChoice::Flex.device();
+    let device = pccn::DeviceChoice::FLEX.device();
     let (images, f, o, h, w) = (2, 3, 4, 7, 9);
     let mut rng = SplitMix64::new(21);
     let weight = rng.normal_vec(o * f * 9);

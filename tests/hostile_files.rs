@@ -1103,7 +1103,7 @@ fn burnpack_layout(bytes: &[u8]) -> Layout {
 /// from the experiment saved in it, loads the weights and the optimizer state.
 fn checkpoint_read(target: &Path) -> Result<(), Bad> {
     let run = pccn::eval::TrainedRun::open(target, None, &Default::default()).map_err(refused)?;
-    let device = pccn::DeviceChoice::Flex.device();
+    let device = pccn::DeviceChoice::FLEX.device();
     run.segmentation_network(&device).map_err(refused)?;
     run.checkpoint.load_optimizer(burn::optim::AdamConfig::new().init()).map_err(refused)?;
     Ok(())

@@ -25,7 +25,7 @@ fn dumped_record_reproduces_output_and_feature_gradient() {
         kernel_hidden: 6,
         reps: 1,
         seed: 9,
-        device: DeviceChoice::Flex,
+        device: DeviceChoice::FLEX,
         path: ConvPath::Reference,
         dump: Some(dir.clone()),
     };

@@ -78,7 +78,7 @@ fn check(what: &str, values: &[f32], analytic: &[f32], mut eval: impl FnMut(&[f3
 }
 
 fn check_layer(form: KernelForm) {
-    let device = DeviceChoice::Flex.autodiff_device();
+    let device = DeviceChoice::FLEX.autodiff_device();
     device.seed(5);
     let (f, o) = (4, 3);
     let p = problem(&device, f, o);

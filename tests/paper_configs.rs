@@ -101,7 +101,7 @@ fn the_small_voxel_configs_train_and_evaluate_and_the_pccn_starts_from_the_fcn()
     let path = dir.join("fcn_pccn_check.ron");
     std::fs::write(&path, &text).unwrap();
     let experiment = Experiment::load(&path, &Overrides::default()).unwrap();
-    let device = pccn::DeviceChoice::Flex.device();
+    let device = pccn::DeviceChoice::FLEX.device();
     // As training starts: init_from read into the FCN part, nothing else read.
     let pccn::config::ModelSpec::FcnPccn(pccn::models::FcnPccnSpec { fcn, init_from: Some(init_from), .. }) = &experiment.spec().model
     else {
@@ -149,7 +149,7 @@ fn the_small_lidar_flow_configs_train_and_evaluate_and_the_pccn_starts_from_the_
     let path = dir.join("flow_net_check.ron");
     std::fs::write(&path, &text).unwrap();
     let experiment = Experiment::load(&path, &Overrides::default()).unwrap();
-    let device = pccn::DeviceChoice::Flex.device();
+    let device = pccn::DeviceChoice::FLEX.device();
     let (fcn_spec, init_from) = experiment.spec().model.pretrained_flow_fcn().unwrap();
     let trained = pccn::models::trained_flow_fcn(init_from, fcn_spec, &device).unwrap();
     let classifier = |t: burn::tensor::Tensor<5>| t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap();

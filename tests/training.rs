@@ -324,7 +324,7 @@ fn a_cpu_trained_checkpoint_evaluates_the_same_on_every_device() {
     let run = dir.join("run");
     let reference = evaluated(&run, Overrides::default());
     let flex = predictions(&reference);
-    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::Flex) {
+    for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::FLEX) {
         let overrides = Overrides { device: Some(device), ..Overrides::default() };
         let evaluation = evaluated(&run, overrides);
         let other = predictions(&evaluation);

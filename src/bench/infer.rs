@@ -47,7 +47,7 @@ pub struct InferBench {
 pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
     let scan = read_velodyne_bin(&opts.frame)?;
     let n = scan.len() / 4;
-    let device = opts.device.device();
+    let device = opts.device.try_device()?;
     device.seed(opts.seed);
 
     let t = Instant::now();
@@ -85,7 +85,7 @@ pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
         "bench": "infer",
         "impl": "pccn",
         "path": opts.path.name(),
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "points": n,
         "neighbors": opts.neighbors,
         "channels": opts.channels,

@@ -35,7 +35,7 @@ pub fn run_knn_bench(opts: &KnnBench) -> Result<serde_json::Value> {
     let xyz: Vec<f32> = scan.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let cloud = CloudBatch::single(xyz, 3);
     let window = NeighborWindow::Knn { k: opts.k };
-    let device = opts.device.device();
+    let device = opts.device.try_device()?;
 
     let (mut build, mut query, mut upload) = (vec![], vec![], vec![]);
     let mut last = None;
@@ -71,7 +71,7 @@ pub fn run_knn_bench(opts: &KnnBench) -> Result<serde_json::Value> {
     Ok(json!({
         "bench": "knn",
         "impl": "pccn",
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "input": opts.input.display().to_string(),
         "points": cloud.len(),
         "neighbors": opts.k,

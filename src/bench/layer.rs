@@ -65,7 +65,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
     let neighborhood = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = t.elapsed().as_secs_f64() * 1e3;
 
-    let device = opts.device.autodiff_device();
+    let device = opts.device.try_autodiff_device()?;
     device.seed(opts.seed);
     let layer = reference_layer(opts, &device);
     let neighbors = NeighborTensors::new(&neighborhood, &device);
@@ -102,7 +102,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
         "bench": "layer",
         "impl": "pccn",
         "path": opts.path.name(),
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "points": n,
         "neighbors": opts.neighbors,
         "channels": c,

@@ -120,7 +120,7 @@ pub(crate) fn dump_layer_evaluation(
         },
         "normalize": layer.normalize,
         "loss": "sum(output^2) / 2",
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "shapes": { "n": n, "m": m, "k": k, "d": d, "f": c, "o": layer.out_features },
         "files": {
             "features": "features.npy", "support": "support.npy", "queries": "queries.npy",

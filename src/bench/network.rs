@@ -55,7 +55,7 @@ pub fn run_network_bench(opts: &NetworkBench) -> Result<serde_json::Value> {
     let neighborhood = cloud.neighborhood(spec.neighbors).map_err(|e| PccnError::format(&opts.frame, e.to_string()))?;
     let knn_ms = elapsed_ms(t);
 
-    let device = spec.device.device();
+    let device = spec.device.try_device()?;
     device.seed(opts.seed);
     let classes = experiment.classes();
     let kept = build_segmentation_model(&spec.model, recipe.feature_dim(), classes, &device)?;
@@ -91,7 +91,7 @@ pub fn run_network_bench(opts: &NetworkBench) -> Result<serde_json::Value> {
         "config": opts.config.display().to_string(),
         "model": spec.model.name(),
         "parameters": kept.num_params(),
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "points_read": read,
         "points": points,
         "neighbors": k,

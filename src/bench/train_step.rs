@@ -53,7 +53,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
     let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = elapsed_ms(t);
 
-    let device = opts.device.autodiff_device();
+    let device = opts.device.try_autodiff_device()?;
     device.seed(opts.seed);
     let neighbors = NeighborTensors::new(&found, &device);
     let positions = Tensor::<2>::from_data(TensorData::new(coords, [n, 3]), &device);
@@ -84,7 +84,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
         "bench": "train-step",
         "impl": "pccn",
         "path": opts.path.name(),
-        "device": opts.device.name(),
+        "device": opts.device.to_string(),
         "points": n,
         "neighbors": opts.neighbors,
         "channels": c,

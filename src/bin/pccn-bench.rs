@@ -32,7 +32,7 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         reps: usize,
         /// Device the neighbour table is uploaded to.
-        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
         /// Write the [n, k] neighbour indices as DIR/neighbors.npy.
         #[arg(long, value_name = "DIR")]
@@ -62,7 +62,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Where to run.
-        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
         /// The fused kernel or the plain-tensor-op reference.
         #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
@@ -104,7 +104,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Where to run.
-        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
     },
     /// An experiment file's segmentation network over a real scan, its batch norms kept and
@@ -126,7 +126,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Where to run.
-        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
     },
     /// One Adam step (forward, cross entropy, backward, update) of the 8-layer network.
@@ -156,7 +156,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Where to run.
-        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
     },
     /// Write a synthetic dataset at full size in the original on-disk layout of S3DIS or

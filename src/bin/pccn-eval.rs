@@ -39,8 +39,8 @@ struct Cli {
     /// run folder is evaluated. Default: the experiment saved with the checkpoint.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Run on this device instead of the experiment's.
-    #[arg(long, value_enum)]
+    /// Run on this device instead of the experiment's: flex, ndarray, wgpu, wgpu:N (the N-th adapter), cuda, cuda:N.
+    #[arg(long)]
     device: Option<DeviceChoice>,
     /// Which part of the dataset.
     #[arg(long, value_enum, default_value_t = Split::Test)]

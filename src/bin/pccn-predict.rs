@@ -41,8 +41,8 @@ struct Cli {
     /// Where <stem>.pred.ply (and <stem>.pred.las for LAS input) are written.
     #[arg(long, default_value = "predictions")]
     output: PathBuf,
-    /// Run on this device instead of the experiment's.
-    #[arg(long, value_enum)]
+    /// Run on this device instead of the experiment's: flex, ndarray, wgpu, wgpu:N (the N-th adapter), cuda, cuda:N.
+    #[arg(long)]
     device: Option<DeviceChoice>,
     /// Read every input as this format, whatever its extension.
     #[arg(long, value_enum)]

@@ -18,6 +18,7 @@ Examples:
   pccn-train --config configs/demo.ron --steps 50  stop after 50 steps, with a checkpoint
   pccn-train --config configs/demo.ron --resume    continue the run in checkpoints/demo
   pccn-train --config configs/demo.ron --output checkpoints/demo-2   a second run
+  pccn-train --config s3dis --devices cuda:0,cuda:1   data-parallel on two GPUs
 Then evaluate:
   pccn-eval --config configs/demo.ron              the experiment's run (checkpoints/demo)
   pccn-eval --checkpoint checkpoints/demo          the same, by run folder";
@@ -28,9 +29,13 @@ struct Cli {
     /// The experiment file (RON), or a name in configs/: configs/demo.ron, demo, small/s3dis.
     #[arg(long)]
     config: PathBuf,
-    /// Override the device.
-    #[arg(long, value_enum)]
+    /// Override the device: flex, ndarray, wgpu, wgpu:N (the N-th adapter), cuda, cuda:N.
+    #[arg(long)]
     device: Option<DeviceChoice>,
+    /// Train data-parallel on these devices, comma-separated (`flex,flex`, `cuda:0,cuda:1`):
+    /// each batch is split between them and the gradients summed on the first.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    devices: Option<Vec<DeviceChoice>>,
     /// Override the number of epochs.
     #[arg(long)]
     epochs: Option<usize>,
@@ -61,7 +66,14 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    let overrides = Overrides { device: cli.device, epochs: cli.epochs, output: cli.output, data_root: cli.data_root, set: cli.set };
+    let overrides = Overrides {
+        device: cli.device,
+        devices: cli.devices,
+        epochs: cli.epochs,
+        output: cli.output,
+        data_root: cli.data_root,
+        set: cli.set,
+    };
     let file = experiment_file(&cli.config)?;
     if cli.dry_run {
         // The network's size first: it needs no data, so it is shown even when the data is missing.

@@ -16,6 +16,8 @@ use crate::geometry::NeighborWindow;
 pub struct Overrides {
     /// `--device`
     pub device: Option<DeviceChoice>,
+    /// `--devices`: data-parallel training on these.
+    pub devices: Option<Vec<DeviceChoice>>,
     /// `--epochs`
     pub epochs: Option<usize>,
     /// `--output`: the run folder.
@@ -76,6 +78,12 @@ impl Experiment {
     /// The validated values.
     pub fn spec(&self) -> &ExperimentFile {
         &self.spec
+    }
+
+    /// The devices training runs on: `devices`, or `device` alone when that is empty. The first
+    /// holds the network and the optimiser and validates.
+    pub fn training_devices(&self) -> Vec<DeviceChoice> {
+        if self.spec.devices.is_empty() { vec![self.spec.device] } else { self.spec.devices.clone() }
     }
 
     /// The file it was read from.
@@ -147,6 +155,9 @@ fn apply_settings(spec: &mut ExperimentFile, settings: &[FieldSetting], checker:
 fn apply_overrides(spec: &mut ExperimentFile, o: &Overrides, checker: &ConfigCheck) -> Result<(), ConfigError> {
     if let Some(device) = o.device {
         spec.device = device;
+    }
+    if let Some(devices) = &o.devices {
+        spec.devices = devices.clone();
     }
     if let Some(epochs) = o.epochs {
         spec.training.epochs = epochs;

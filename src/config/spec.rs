@@ -31,16 +31,21 @@ pub struct ExperimentFile {
     /// runs over a whole cloud (default: every point, both ways).
     #[serde(default)]
     pub sampling: crate::data::SamplingSpec,
-    /// The device to train on.
+    /// The device to train on, and to evaluate and predict on.
     #[serde(default = "default_device")]
     pub device: DeviceChoice,
+    /// Data-parallel training on these devices instead of `device` (`[flex, flex]`,
+    /// `["cuda:0", "cuda:1"]`): each batch split between them, the gradients summed on the
+    /// first, which also validates. Empty: `device` alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub devices: Vec<DeviceChoice>,
     /// The run folder; `checkpoints/<name>` when absent.
     #[serde(default)]
     pub output: Option<PathBuf>,
 }
 
 fn default_device() -> DeviceChoice {
-    DeviceChoice::Flex
+    DeviceChoice::FLEX
 }
 
 /// An axis-aligned box in the sensor frame.

@@ -163,7 +163,7 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
     let (checkpoint, experiment) = (&run.checkpoint, &run.experiment);
     let split = options.split;
     let spec = experiment.spec();
-    let device = spec.device.device();
+    let device = spec.device.try_device()?;
     let batch_size = spec.training.batch_size;
     let (examples, parameters, report, predictions) = match spec.model.task() {
         Task::Segmentation => {

@@ -291,7 +291,7 @@ mod tests {
 
     #[test]
     fn the_fcn_alone_gives_one_flow_and_each_polishing_layer_one_more() {
-        let device = crate::DeviceChoice::Flex.device();
+        let device = crate::DeviceChoice::FLEX.device();
         let source: Vec<f32> = (0..12).flat_map(|i| [0.3 * i as f32, 0.2 * (i % 5) as f32, 0.1 * (i % 3) as f32]).collect();
         let target: Vec<f32> = source.iter().map(|v| v + 0.05).collect();
         let sample = crate::data::FlowSample {

@@ -32,6 +32,18 @@ pub struct IndoorPccnSpec {
     /// Residual connections between the hidden layers.
     #[serde(default)]
     pub residual: bool,
+    /// Batch norm after every convolution (default on, as the paper's layers have it). Ours to
+    /// offer: off trains with each example's loss independent of the others in its batch.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub batch_norm: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(value: &bool) -> bool {
+    *value
 }
 
 impl IndoorPccnSpec {
@@ -51,6 +63,7 @@ impl IndoorPccnSpec {
             .with_last(self.last)
             .with_kernel_hidden(self.kernel_hidden.clone())
             .with_residual(self.residual)
+            .with_batch_norm(self.batch_norm)
     }
 }
 
@@ -76,6 +89,9 @@ pub struct IndoorPccnConfig {
     /// Residual connections where the width stays the same.
     #[config(default = false)]
     pub residual: bool,
+    /// Batch norm after every convolution.
+    #[config(default = true)]
+    pub batch_norm: bool,
 }
 
 /// Per-point class scores for indoor scenes.
@@ -97,7 +113,7 @@ impl IndoorPccnConfig {
             .windows(2)
             .map(|w| {
                 let conv = ContinuousConvConfig::new(w[0], w[1]).with_kernel_hidden(self.kernel_hidden.clone());
-                ResidualBlockConfig::new(conv).with_skip(self.residual && w[0] == w[1]).init(device)
+                ResidualBlockConfig::new(conv).with_skip(self.residual && w[0] == w[1]).with_batch_norm(self.batch_norm).init(device)
             })
             .collect();
         IndoorPccn { blocks, head: LinearConfig::new(2 * self.last, self.classes).init(device) }

@@ -91,7 +91,7 @@ pub fn predict_files(options: &PredictOptions) -> Result<PredictReport> {
     let run = TrainedRun::open(&options.checkpoint, None, &options.overrides)?;
     let inputs = input_files(&options.inputs, options.read.format.is_some())?;
     let spec = run.experiment.spec();
-    let device = spec.device.device();
+    let device = spec.device.try_device()?;
     let class_names = run.class_names();
     let bar = progress_bar(inputs.len(), options.quiet);
     let (features, files) = match spec.model.task() {

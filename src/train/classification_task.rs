@@ -2,9 +2,9 @@
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
-use super::loss::cross_entropy;
+use super::loss::cross_entropy_sum;
 use super::segmentation_task::{augmentation_seed, with_neighborhood};
-use super::task::{TrainingTask, Validation};
+use super::task::{LossSum, TrainingTask, Validation};
 use crate::config::Experiment;
 use crate::data::{SegmentationBatch, SegmentationCloud, ShapeSplits, augment, cloud_neighborhoods, load_shapes};
 use crate::error::Result;
@@ -29,7 +29,7 @@ impl<'a> ClassificationTask<'a> {
 
 impl TrainingTask for ClassificationTask<'_> {
     type Model = ShapeClassifier;
-    type Batch = Vec<(SegmentationCloud, Neighborhood)>;
+    type Example = (SegmentationCloud, Neighborhood);
 
     fn train_len(&self) -> usize {
         self.splits.train.len()
@@ -39,7 +39,7 @@ impl TrainingTask for ClassificationTask<'_> {
         build_classifier(&self.experiment.spec().model, crate::data::SHAPE_FEATURES, self.splits.class_names.len(), device)
     }
 
-    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Self::Batch> {
+    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Vec<Self::Example>> {
         let spec = self.experiment.spec();
         batch
             .iter()
@@ -53,7 +53,7 @@ impl TrainingTask for ClassificationTask<'_> {
             .collect()
     }
 
-    fn loss(&self, model: &ShapeClassifier, batch: Self::Batch, device: &Device) -> Result<(Tensor<1>, usize)> {
+    fn loss_sum(&self, model: &ShapeClassifier, batch: Vec<Self::Example>, device: &Device) -> Result<LossSum> {
         let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = batch.iter().map(|(c, n)| (c, n)).collect();
         let classes: Vec<i64> = pairs.iter().map(|(c, _)| c.labels.first().copied().unwrap_or(0) as i64).collect();
         let shapes = classes.len();
@@ -61,7 +61,8 @@ impl TrainingTask for ClassificationTask<'_> {
         let points = batch.offsets.last().copied().unwrap_or(0);
         let logits = model.forward(batch.features, batch.positions, &batch.neighbors, &batch.offsets);
         let labels = Tensor::<1, Int>::from_data(TensorData::new(classes, [shapes]), device);
-        Ok((cross_entropy(logits, labels, None, None), points))
+        let (sum, _) = cross_entropy_sum(logits, labels, None, None);
+        Ok(LossSum { sum, weight: shapes as f64, regulariser: None, examples: shapes, points })
     }
 
     fn validate(&self, _model: &ShapeClassifier, _device: &Device) -> Result<Option<Validation>> {

@@ -3,7 +3,7 @@
 use burn::tensor::{Device, Tensor};
 
 use super::segmentation_task::augmentation_seed;
-use super::task::{TrainingTask, Validation};
+use super::task::{LossSum, TrainingTask, Validation};
 use crate::config::Experiment;
 use crate::data::{FlowBatch, FlowSample, FlowSplits, Split, load_flow};
 use crate::error::Result;
@@ -30,7 +30,14 @@ impl<'a> FlowTask<'a> {
 
 /// The sum over layers of the mean squared error of each layer's flow, `[1]`.
 pub fn multi_layer_mse(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
-    flows.into_iter().map(|f| (f - truth.clone()).powi_scalar(2).sum_dim(1).mean()).reduce(|a, b| a + b).expect("at least one layer")
+    let [points, _] = truth.dims();
+    multi_layer_squared_error(flows, truth).div_scalar(points.max(1) as f32)
+}
+
+/// [`multi_layer_mse`] before the division by the points: the squared flow errors summed over
+/// the points and the layers, `[1]`.
+pub fn multi_layer_squared_error(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
+    flows.into_iter().map(|f| (f - truth.clone()).powi_scalar(2).sum()).reduce(|a, b| a + b).expect("at least one layer")
 }
 
 /// `pair` with its second frame moved so that the mean flow becomes a random translation
@@ -52,7 +59,7 @@ pub fn shift_second_frame(pair: &FlowSample, shift: f32, window: NeighborWindow,
 
 impl TrainingTask for FlowTask<'_> {
     type Model = FlowNet;
-    type Batch = Vec<FlowSample>;
+    type Example = FlowSample;
 
     fn train_len(&self) -> usize {
         self.splits.train.len()
@@ -69,7 +76,7 @@ impl TrainingTask for FlowTask<'_> {
         crate::models::build_flow_model_with(spec, fcn, device)
     }
 
-    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Self::Batch> {
+    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Vec<Self::Example>> {
         let spec = self.experiment.spec();
         let shift = spec.augmentation.shift_second_frame;
         batch
@@ -86,12 +93,14 @@ impl TrainingTask for FlowTask<'_> {
             .collect()
     }
 
-    fn loss(&self, model: &FlowNet, batch: Self::Batch, device: &Device) -> Result<(Tensor<1>, usize)> {
+    fn loss_sum(&self, model: &FlowNet, batch: Vec<Self::Example>, device: &Device) -> Result<LossSum> {
         let pairs: Vec<&FlowSample> = batch.iter().collect();
         let batch = FlowBatch::new(&pairs, &self.grid, model.stride(), device);
         let points = batch.offsets.last().copied().unwrap_or(0);
         let flows = model.forward_batch(&batch);
-        Ok((multi_layer_mse(flows, batch.flow), points))
+        let [truths, _] = batch.flow.dims();
+        let sum = multi_layer_squared_error(flows, batch.flow);
+        Ok(LossSum { sum, weight: truths as f64, regulariser: None, examples: pairs.len(), points })
     }
 
     fn validate(&self, _model: &FlowNet, _device: &Device) -> Result<Option<Validation>> {

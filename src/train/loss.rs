@@ -14,7 +14,20 @@ pub fn cross_entropy(
     weights: Option<Tensor<1>>,
     labelled: Option<Tensor<1, Bool>>,
 ) -> Tensor<1> {
+    let (sum, weight) = cross_entropy_sum(logits, labels, weights, labelled);
+    sum / weight.clamp_min(1e-12)
+}
+
+/// [`cross_entropy`] before its division: `sum_i w[y_i] * -log p_i(y_i)` and `sum_i w[y_i]`
+/// (both `[1]`; the second has no gradient).
+pub fn cross_entropy_sum(
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    weights: Option<Tensor<1>>,
+    labelled: Option<Tensor<1, Bool>>,
+) -> (Tensor<1>, Tensor<1>) {
     let [n, _] = logits.dims();
+    let device = logits.device();
     let log_p = activation::log_softmax(logits, 1);
     let labels = match &labelled {
         Some(mask) => labels.mask_fill(mask.clone().bool_not(), 0),
@@ -22,12 +35,12 @@ pub fn cross_entropy(
     };
     let picked = log_p.gather(1, labels.clone().reshape([n, 1])).reshape([n]);
     let point_weights = match (weights, labelled) {
-        (None, None) => return picked.mean().neg(),
+        (None, None) => return (picked.sum().neg(), Tensor::from_floats([n as f32], &device)),
         (Some(w), None) => w.gather(0, labels),
         (None, Some(mask)) => mask.float(),
         (Some(w), Some(mask)) => w.gather(0, labels) * mask.float(),
     };
-    (picked * point_weights.clone()).sum().neg() / point_weights.sum().clamp_min(1e-12)
+    ((picked * point_weights.clone()).sum().neg(), point_weights.sum())
 }
 
 /// The per-class weights an experiment asks for, from the training labels' histogram.

@@ -1,6 +1,7 @@
 //! Training: the loop, the loss, the learning-rate schedule, checkpoints and exact resume.
 
 mod classification_task;
+pub mod data_parallel;
 mod flow_task;
 mod interrupt;
 mod loss;
@@ -14,12 +15,12 @@ mod trainer;
 
 // Checkpoints are read by evaluation and prediction too; they live in `crate::checkpoint`.
 pub use crate::checkpoint::{BestRecord, Checkpoint, CheckpointStore, EpochRecord, TrainingState};
-pub use flow_task::multi_layer_mse;
+pub use flow_task::{multi_layer_mse, multi_layer_squared_error};
 pub use interrupt::{Interrupt, SIGINT, SIGTERM, signal_name};
-pub use loss::{class_weights, cross_entropy};
+pub use loss::{class_weights, cross_entropy, cross_entropy_sum};
 pub use progress::Progress;
 pub use run_folder::RunFolder;
 pub use run_lock::{LOCK_FILE, RunLock};
 pub use schedule::learning_rate;
-pub use task::{TrainingTask, Validation};
+pub use task::{LossSum, TrainingTask, Validation};
 pub use trainer::{TrainError, TrainOptions, TrainOutcome, TrainSummary, train};

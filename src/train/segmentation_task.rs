@@ -3,8 +3,8 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::loss::{class_weights, cross_entropy};
-use super::task::{TrainingTask, Validation, percent};
+use super::loss::{class_weights, cross_entropy_sum};
+use super::task::{LossSum, TrainingTask, Validation, percent};
 use crate::checkpoint::data_order_seed;
 use crate::config::Experiment;
 use std::sync::Arc;
@@ -64,7 +64,7 @@ pub(crate) fn with_neighborhood(
 
 impl TrainingTask for SegmentationTask<'_> {
     type Model = SegmentationNet;
-    type Batch = Vec<Arc<(SegmentationCloud, Neighborhood)>>;
+    type Example = Arc<(SegmentationCloud, Neighborhood)>;
 
     fn train_len(&self) -> usize {
         self.dataset.train.len() * self.experiment.spec().sampling.examples_per_cloud
@@ -82,7 +82,7 @@ impl TrainingTask for SegmentationTask<'_> {
         crate::models::build_segmentation_model_with(spec, self.dataset.feature_dim, classes, fcn_features, device)
     }
 
-    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Self::Batch> {
+    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Vec<Self::Example>> {
         let spec = self.experiment.spec();
         let per_cloud = spec.sampling.examples_per_cloud;
         let make = |example: usize| -> Result<(SegmentationCloud, Neighborhood)> {
@@ -105,19 +105,17 @@ impl TrainingTask for SegmentationTask<'_> {
             .collect()
     }
 
-    fn loss(&self, model: &SegmentationNet, batch: Self::Batch, device: &Device) -> Result<(Tensor<1>, usize)> {
+    fn loss_sum(&self, model: &SegmentationNet, batch: Vec<Self::Example>, device: &Device) -> Result<LossSum> {
         let pairs: Vec<(&SegmentationCloud, &Neighborhood)> = batch.iter().map(|example| (&example.0, &example.1)).collect();
         let classes = self.experiment.classes();
         let batch = model.batch(&pairs, classes, self.grid.as_ref(), device);
         let points = batch.offsets.last().copied().unwrap_or(0);
         let weights = self.weights.as_ref().map(|w| Tensor::<1>::from_data(TensorData::new(w.clone(), [classes]), device));
         let (logits, penalty) = model.forward_with_penalty(&batch);
-        let loss = cross_entropy(logits, batch.labels, weights, batch.labelled);
-        let loss = match penalty {
-            Some(penalty) => loss + penalty,
-            None => loss,
-        };
-        Ok((loss, points))
+        let (sum, weight) = cross_entropy_sum(logits, batch.labels, weights, batch.labelled);
+        // The feature transform's regulariser is a mean over the clouds: summed back here.
+        let regulariser = penalty.map(|mean| mean.mul_scalar(pairs.len() as f32));
+        Ok(LossSum { sum, weight: weight.into_scalar::<f32>() as f64, regulariser, examples: pairs.len(), points })
     }
 
     fn validate(&self, model: &SegmentationNet, device: &Device) -> Result<Option<Validation>> {

@@ -17,13 +17,42 @@ pub struct Validation {
     pub summary: String,
 }
 
+/// A batch's loss before the division that makes it a mean: a batch split over several devices
+/// ([`super::data_parallel`]) divides each share by the whole batch's totals, so that the shares'
+/// gradients add up to the whole batch's.
+pub struct LossSum {
+    /// The sum of the batch's loss terms (weighted point or shape losses, squared flow errors), `[1]`.
+    pub sum: Tensor<1>,
+    /// What the mean divides `sum` by: the summed weights of the terms (their count when unweighted).
+    pub weight: f64,
+    /// A regulariser summed over the batch's examples (PointNet's feature transform), `[1]`;
+    /// the loss adds its mean over the examples.
+    pub regulariser: Option<Tensor<1>>,
+    /// Examples (clouds, shapes, pairs) in the batch.
+    pub examples: usize,
+    /// Points the batch covered.
+    pub points: usize,
+}
+
+impl LossSum {
+    /// This batch's part of the loss of a whole batch with `weight` and `examples` in all
+    /// (its own totals: its mean loss), `[1]`.
+    pub fn share_of(self, weight: f64, examples: usize) -> Tensor<1> {
+        let mean = self.sum.div_scalar(weight.max(1e-12) as f32);
+        match self.regulariser {
+            Some(regulariser) => mean + regulariser.div_scalar(examples.max(1) as f32),
+            None => mean,
+        }
+    }
+}
+
 /// One task's training data and network. Batches are prepared ([`TrainingTask::prepare`]) on
 /// prefetch threads while the step before runs, so a task is shared between threads.
 pub trait TrainingTask: Sync {
     /// The network.
     type Model: Module;
-    /// A training batch made ready on the host: read, sampled, augmented, neighbours found.
-    type Batch: Send;
+    /// A training example made ready on the host: read, sampled, augmented, neighbours found.
+    type Example: Send;
 
     /// Training examples (clouds, shapes or pairs).
     fn train_len(&self) -> usize;
@@ -33,10 +62,10 @@ pub trait TrainingTask: Sync {
 
     /// The training examples `batch` of epoch `epoch`, made ready on the host. What they hold
     /// (sample, augmentation) is drawn from the seed, the epoch and the example only.
-    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Self::Batch>;
+    fn prepare(&self, batch: &[usize], epoch: usize) -> Result<Vec<Self::Example>>;
 
-    /// The loss of a prepared batch and the points it covered.
-    fn loss(&self, model: &Self::Model, batch: Self::Batch, device: &Device) -> Result<(Tensor<1>, usize)>;
+    /// The loss of prepared examples (a batch, or a device's share of one) as a sum.
+    fn loss_sum(&self, model: &Self::Model, batch: Vec<Self::Example>, device: &Device) -> Result<LossSum>;
 
     /// Metrics on the validation split with an inference copy of the network (`model.valid()`),
     /// `None` when the experiment has no validation split.

@@ -5,11 +5,13 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use burn::module::Module;
+use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::decay::WeightDecayConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::tensor::Tensor;
 
 use super::classification_task::ClassificationTask;
+use super::data_parallel::{StepDevices, StepGradients};
 use super::flow_task::FlowTask;
 use super::interrupt::{Interrupt, signal_name};
 use super::progress::Progress;
@@ -150,17 +152,36 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
 
 fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T, listing: Instant) -> Result<TrainSummary, TrainError> {
     let listed_in = listing.elapsed().as_secs_f64();
+    let run_dir = experiment.run_dir();
+    // A fresh run's folder holds no checkpoint here: `train` judged it first.
+    std::fs::create_dir_all(&run_dir).map_err(|e| PccnError::io(&run_dir, e))?;
+
+    let devices = experiment.training_devices();
+    let autodiff_devices = devices.iter().map(|d| d.try_autodiff_device()).collect::<Result<Vec<_>, _>>()?;
+    let inference_device = devices[0].try_device()?;
+    std::thread::scope(|scope| {
+        let step_devices = StepDevices::start(scope, &task, autodiff_devices);
+        train_epochs(experiment, options, &task, listed_in, &devices, step_devices, inference_device)
+    })
+}
+
+/// The epochs, from a fresh network or the checkpoint to resume.
+fn train_epochs<T: TrainingTask>(
+    experiment: &Experiment,
+    options: &TrainOptions,
+    task: &T,
+    listed_in: f64,
+    devices: &[crate::DeviceChoice],
+    step_devices: StepDevices<'_, T>,
+    inference_device: burn::tensor::Device,
+) -> Result<TrainSummary, TrainError> {
     let spec = experiment.spec();
     let t = &spec.training;
     let run_dir = experiment.run_dir();
-    // A fresh run's folder holds no checkpoint here: `train` judged it first.
     let store = CheckpointStore::new(&run_dir);
-    std::fs::create_dir_all(&run_dir).map_err(|e| PccnError::io(&run_dir, e))?;
-
-    let device = spec.device.autodiff_device();
-    let inference_device = spec.device.device();
+    let device = step_devices.main().clone();
     device.seed(t.seed);
-    let mut model = task.build(&device)?;
+    let mut model = initialized(task.build(&device)?);
     let mut optimizer = adam(experiment);
     let mut state = TrainingState {
         epoch: 0,
@@ -200,7 +221,7 @@ fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T
         "training {} ({}) on {}: {parameters} parameters ({megabytes:.2} MB), {} (data ready in {listed_in:.1} s), run folder {}",
         spec.name,
         spec.model.name(),
-        spec.device,
+        devices.iter().map(ToString::to_string).collect::<Vec<_>>().join(", "),
         task.describe(),
         run_dir.display()
     ));
@@ -231,8 +252,7 @@ fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T
                 waited += step_done.elapsed();
                 let step = |model: &mut Option<T::Model>| -> Result<f32, TrainError> {
                     let current = model.take().expect("the model is in hand between steps");
-                    let (loss, batch_points) = task.loss(&current, prepared?, &device)?;
-                    let value: f32 = loss.clone().into_scalar();
+                    let StepGradients { loss: value, points: batch_points, grads } = step_devices.gradients(task, &current, prepared?)?;
                     if !value.is_finite() {
                         return Err(TrainError::NonFiniteLoss {
                             epoch: epoch + 1,
@@ -241,7 +261,6 @@ fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T
                             last_checkpoint: last_checkpoint.clone(),
                         });
                     }
-                    let grads = GradientsParams::from_grads(loss.backward(), &current);
                     *model = Some(optimizer.step(lr, current, grads));
                     points += batch_points;
                     Ok(value)
@@ -382,6 +401,21 @@ enum Stop {
 /// The signal that asked training to stop, if one has.
 fn interrupted(options: &TrainOptions) -> Option<i32> {
     options.interrupt.as_ref().and_then(Interrupt::requested)
+}
+
+/// `model` with every parameter given its value now, in the network's order. burn initialises a
+/// parameter when it is first used, drawing from the device's random numbers then: without this,
+/// a network used first by a forward pass and one forked onto replicas first would start from
+/// different values.
+fn initialized<M: Module>(model: M) -> M {
+    struct Touch;
+    impl ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    model.visit(&mut Touch);
+    model
 }
 
 /// Adam with the experiment's settings.

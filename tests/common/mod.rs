@@ -30,7 +30,7 @@ pub fn shared_data(sub: &str) -> Option<PathBuf> {
 pub fn test_devices() -> Vec<DeviceChoice> {
     if std::env::var("PCCN_TEST_SKIP_WGPU").as_deref() == Ok("1") {
         notice("PCCN_TEST_SKIP_WGPU=1, not testing the wgpu backend");
-        vec![DeviceChoice::Flex, DeviceChoice::Ndarray]
+        vec![DeviceChoice::FLEX, DeviceChoice::NDARRAY]
     } else {
         DeviceChoice::ALL.to_vec()
     }
