@@ -14,14 +14,21 @@ pub enum PccnError {
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {
+        /// The file or folder.
         path: PathBuf,
+        /// What the operating system said.
         #[source]
         source: std::io::Error,
     },
 
     /// A file was read but its contents are not what the format requires.
     #[error("{path}: {message}")]
-    Format { path: PathBuf, message: String },
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, and where in the file when known.
+        message: String,
+    },
 
     /// Something pccn does not do (yet), said plainly.
     #[error("{0}")]
@@ -37,7 +44,12 @@ pub enum PccnError {
 
     /// A device that this build or this machine does not have, and why.
     #[error("device {device} is not available: {reason}")]
-    DeviceUnavailable { device: String, reason: String },
+    DeviceUnavailable {
+        /// The device as named (`cuda:1`).
+        device: String,
+        /// What is missing.
+        reason: String,
+    },
 }
 
 impl PccnError {

@@ -25,6 +25,8 @@
 //! assert_eq!(h.dims(), [4, 8]);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod checkpoint;
 pub mod config;

@@ -376,8 +376,25 @@ fn the_command_line_tools_write_what_they_promise() {
     );
     assert_eq!(report["report"]["segmentation"]["classes"].as_array().unwrap().len(), 13);
 
-    let mut files: Vec<String> =
-        std::fs::read_dir(&predictions).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    // The pictures people look at: the run's curves after every epoch, the confusion matrix.
+    let font = pccn::viz::chart_font();
+    if let Err(why) = &font {
+        common::notice(&format!("not checking the curves and confusion pictures: {why}"));
+    }
+    let pictures = ["curves.svg", "curves.png"].map(|f| dir.join("run").join(f));
+    let confusion = ["confusion.svg", "confusion.png"].map(|f| predictions.join(f));
+    for picture in pictures.iter().chain(&confusion) {
+        assert_eq!(picture.exists(), font.is_ok(), "{}", picture.display());
+    }
+    if font.is_ok() {
+        let svg = std::fs::read_to_string(&confusion[0]).unwrap();
+        assert!(svg.contains("ceiling") && svg.contains("predicted class"), "class names on the axes");
+    }
+    let mut files: Vec<String> = std::fs::read_dir(&predictions)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| !f.starts_with("confusion."))
+        .collect();
     files.sort();
     assert_eq!(files.len(), 2 * 5, "two test clouds, five files each: {files:?}");
     let ply = files.iter().find(|f| f.ends_with(".pred.ply")).unwrap();

@@ -43,19 +43,42 @@ pub enum ConfigError {
     /// The file could not be read.
     #[error("{path}: {source}", path = path.display())]
     Read {
+        /// The experiment file.
         path: PathBuf,
+        /// Why it could not be read.
         #[source]
         source: std::io::Error,
     },
     /// Not valid RON, or not the shape of an experiment (a typo in a field name, a wrong type).
     #[error("{at}: {message}")]
-    Parse { at: Location, message: String },
+    Parse {
+        /// The file, with the line and column when known.
+        at: Location,
+        /// What the parser expected there.
+        message: String,
+    },
     /// A value that parses but cannot be used (k = 0, a negative learning rate, ...).
     #[error("{at}: {field}: {message}")]
-    Invalid { at: Location, field: String, message: String },
+    Invalid {
+        /// The file, with the line and column of the field when known.
+        at: Location,
+        /// The field's dotted path (`training.learning_rate`).
+        field: String,
+        /// What is wrong with its value.
+        message: String,
+    },
     /// A dataset folder that is missing or does not hold what it should.
     #[error("{at}: {field}: {message}\n  expected: {}\n  get it from: {}", hint.expected, hint.source_hint)]
-    MissingData { at: Location, field: String, message: String, hint: Box<DataHint> },
+    MissingData {
+        /// The file, with the line and column of the field when known.
+        at: Location,
+        /// The field that names the data (`dataset.root`).
+        field: String,
+        /// What is missing.
+        message: String,
+        /// What the folder should hold and where to get it.
+        hint: Box<DataHint>,
+    },
 }
 
 /// What a dataset folder should hold and where it comes from (boxed in

@@ -57,7 +57,14 @@ pub enum CropBox {
     /// sits in it; centred is our choice).
     PaperCrop,
     /// Any box, `(min, max)` per axis.
-    Box { x: (f32, f32), y: (f32, f32), z: (f32, f32) },
+    Box {
+        /// `(min, max)` forward, metres.
+        x: (f32, f32),
+        /// `(min, max)` to the left, metres.
+        y: (f32, f32),
+        /// `(min, max)` up, metres.
+        z: (f32, f32),
+    },
 }
 
 impl CropBox {
@@ -135,9 +142,17 @@ pub enum LrSchedule {
     #[default]
     Constant,
     /// Multiply by `gamma` every `every` epochs.
-    Step { every: usize, gamma: f64 },
+    Step {
+        /// Epochs between two multiplications.
+        every: usize,
+        /// The factor.
+        gamma: f64,
+    },
     /// Cosine from the initial rate down to `min_learning_rate` at the last epoch.
-    Cosine { min_learning_rate: f64 },
+    Cosine {
+        /// The rate at the last epoch.
+        min_learning_rate: f64,
+    },
 }
 
 /// Adam's moment settings.

@@ -194,6 +194,9 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
                     }
                 },
             )?;
+            if let Some(dir) = &options.save_predictions {
+                save_confusion_picture(dir, &matrix, &dataset.class_names)?;
+            }
             let report = Report::Segmentation(matrix.segmentation_report(&dataset.class_names));
             (entries.len(), parameters, report, Predictions::Segmentation { kept })
         }
@@ -203,6 +206,11 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             let neighborhoods = cloud_neighborhoods(&shapes, spec.neighbors)?;
             let model = run.classifier(splits.class_names.len(), &device)?;
             let predicted = predict_classes(&model, &shapes, &neighborhoods, batch_size, &device);
+            if let Some(dir) = &options.save_predictions {
+                let mut matrix = crate::metrics::ConfusionMatrix::new(splits.class_names.len());
+                matrix.add_all(&crate::data::shape_classes(&shapes), &predicted);
+                save_confusion_picture(dir, &matrix, &splits.class_names)?;
+            }
             let report = Report::Classification(ClassificationReport::new(&shapes, &predicted, &splits.class_names));
             (shapes.len(), burn::module::Module::num_params(&model), report, Predictions::Classification)
         }
@@ -232,4 +240,15 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
         evaluation.save_predictions(dir)?;
     }
     Ok(evaluation)
+}
+
+/// `dir/confusion.svg` and `.png`. Without a font to write the class names with, a warning:
+/// the numbers are in the report either way.
+fn save_confusion_picture(dir: &Path, matrix: &crate::metrics::ConfusionMatrix, names: &[String]) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))?;
+    if let Err(why) = crate::viz::chart_font() {
+        eprintln!("warning: no confusion-matrix picture: {why}");
+        return Ok(());
+    }
+    crate::viz::write_confusion_picture(&dir.join("confusion"), matrix, names)
 }

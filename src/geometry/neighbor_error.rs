@@ -23,24 +23,57 @@ impl std::fmt::Display for PointRole {
 pub enum NeighborError {
     /// A cloud with no points: there is nothing to search (support) or nothing to compute (query).
     #[error("{role} cloud {cloud} of the batch is empty")]
-    EmptyCloud { role: PointRole, cloud: usize },
+    EmptyCloud {
+        /// Support or query.
+        role: PointRole,
+        /// The cloud's place in the batch.
+        cloud: usize,
+    },
 
     /// A NaN or infinite coordinate.
     #[error("{role} point {point} (cloud {cloud}, point {local} within it) has a non-finite coordinate {value} on axis {axis}")]
-    NonFinite { role: PointRole, cloud: usize, point: usize, local: usize, axis: usize, value: f32 },
+    NonFinite {
+        /// Support or query.
+        role: PointRole,
+        /// The cloud's place in the batch.
+        cloud: usize,
+        /// The point's index in the whole batch.
+        point: usize,
+        /// The point's index within its cloud.
+        local: usize,
+        /// The coordinate (0 for x).
+        axis: usize,
+        /// The value found there.
+        value: f32,
+    },
 
     /// Support and query batches hold different numbers of clouds.
     #[error("the support batch has {support} clouds but the query batch has {query}")]
-    CloudCountMismatch { support: usize, query: usize },
+    CloudCountMismatch {
+        /// Clouds in the support batch.
+        support: usize,
+        /// Clouds in the query batch.
+        query: usize,
+    },
 
     /// Support and query points live in spaces of different dimension.
     #[error("support points have {support} coordinates but query points have {query}")]
-    DimensionMismatch { support: usize, query: usize },
+    DimensionMismatch {
+        /// Coordinates per support point.
+        support: usize,
+        /// Coordinates per query point.
+        query: usize,
+    },
 
     /// A coordinate buffer whose length is not a whole number of points, or offsets that do not
     /// cover it.
     #[error("{role} batch: {message}")]
-    BadLayout { role: PointRole, message: String },
+    BadLayout {
+        /// Support or query.
+        role: PointRole,
+        /// What does not fit.
+        message: String,
+    },
 
     /// k = 0, a radius that is not a positive finite number, or a cap of 0.
     #[error("invalid neighbour window: {0}")]

@@ -9,9 +9,17 @@ use super::neighbor_error::NeighborError;
 #[serde(deny_unknown_fields)]
 pub enum NeighborWindow {
     /// The `k` nearest support points.
-    Knn { k: usize },
+    Knn {
+        /// Neighbours per point (the point itself among them when it is a support point).
+        k: usize,
+    },
     /// Support points within `radius` (inclusive), the nearest `max_neighbors` of them.
-    Radius { radius: f32, max_neighbors: usize },
+    Radius {
+        /// The ball's radius, in the positions' unit.
+        radius: f32,
+        /// The most neighbours kept per point (the nearest).
+        max_neighbors: usize,
+    },
 }
 
 impl NeighborWindow {

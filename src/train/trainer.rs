@@ -92,7 +92,16 @@ pub enum TrainError {
         "the training loss became {loss} at epoch {epoch}, step {step}; stopped. The last good checkpoint is {}",
         last_checkpoint.as_ref().map_or("none (no checkpoint was written yet)".to_string(), |p| p.display().to_string())
     )]
-    NonFiniteLoss { epoch: usize, step: usize, loss: f32, last_checkpoint: Option<PathBuf> },
+    NonFiniteLoss {
+        /// The epoch, from 1.
+        epoch: usize,
+        /// The optimiser step that found it, from 1.
+        step: usize,
+        /// The value: NaN or an infinity.
+        loss: f32,
+        /// The newest checkpoint, left as it was.
+        last_checkpoint: Option<PathBuf>,
+    },
 }
 
 /// The newest checkpoint of the run folder whose files are all whole; each damaged newer one is
@@ -227,6 +236,7 @@ fn train_epochs<T: TrainingTask>(
     ));
 
     let mut model = Some(model);
+    let mut curves_failed = false;
     for epoch in state.epoch..t.epochs {
         let started = Instant::now();
         let lr = learning_rate(&t.schedule, t.learning_rate, epoch, t.epochs);
@@ -357,6 +367,13 @@ fn train_epochs<T: TrainingTask>(
             last_checkpoint = Some(store.save(model_ref, &optimizer, &state, t.keep_last)?);
         }
         write_history(&run_dir, &state.history)?;
+        // The pictures are for people: a failure to draw them is said once, not fatal.
+        if let Err(e) = crate::viz::write_training_curves(&run_dir, &state.history)
+            && !curves_failed
+        {
+            curves_failed = true;
+            progress.println(&format!("warning: no training curves: {e}"));
+        }
         // A signal during validation: stop here, before the next epoch starts.
         if let Some(signal) = interrupted(options).filter(|_| epoch + 1 < t.epochs) {
             let checkpoint = match (due, &last_checkpoint) {

@@ -1,5 +1,6 @@
 //! Bird's-eye-view pictures of point clouds, like the paper's figures: x to the right, y up,
-//! z used only to draw higher points over lower ones.
+//! z used only to draw higher points over lower ones; and charts (training curves, confusion
+//! matrices) drawn with plotters.
 //!
 //! A [`BevView`] maps metres to pixels, [`render_points`] draws coloured points into an
 //! [`RgbImage`], the figure functions build the paper-style pictures (segmentation panels,
@@ -18,16 +19,21 @@
 //! ```
 
 mod bev_view;
+mod chart;
 mod colour;
+mod confusion_picture;
 mod draw;
 mod figures;
 mod image;
 mod picture_style;
 mod png_file;
+mod training_curves;
 mod zlib;
 
 pub use bev_view::BevView;
+pub use chart::{CHART_FONT, Chart, chart_font, write_chart};
 pub use colour::{class_palette, flow_colour, max_flow_magnitude, paper_7_palette};
+pub use confusion_picture::{ConfusionPicture, write_confusion_picture};
 pub use draw::{BACKGROUND, render_points};
 pub use figures::{
     CORRECT_COLOUR, IGNORED_COLOUR, NO_FLOW_COLOUR, TARGET_COLOUR, WARPED_COLOUR, WRONG_COLOUR, flow_figure, overlay_figure,
@@ -36,3 +42,4 @@ pub use figures::{
 pub use image::{GAP_COLOUR, RgbImage};
 pub use picture_style::PictureStyle;
 pub use png_file::{encode_png, write_png};
+pub use training_curves::{TrainingCurves, write_training_curves};
