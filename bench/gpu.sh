@@ -18,6 +18,10 @@ FRAME=${FRAME:-../shared/data/semantic_kitti/sequences/00/velodyne/000000.bin}
 TORCH_PY=${TORCH_PY:-python3}
 if [ "${QUICK:-0}" = 1 ]; then
     layer_points=2048 train_points=2048 layers=2 reps=1
+    # The frame's first 8,192 points (16 bytes each).
+    small=$(mktemp --suffix=.bin)
+    head -c $((8192 * 16)) "$FRAME" >"$small"
+    FRAME=$small
 else
     layer_points=16384 train_points=16384 layers=8 reps=3
 fi
@@ -64,7 +68,11 @@ import json, statistics, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
 note, gpu, date, layers = sys.argv[2], sys.argv[3] or "none found by nvidia-smi", sys.argv[4], sys.argv[5]
 def time_of(case, r):
-    return {"layer": r["forward_ms"] + r["backward_ms"], "infer": r["knn_ms"] + r["forward_ms"], "train": r.get("step_ms")}[case]
+    if case == "layer":
+        return r["forward_ms"] + r["backward_ms"]
+    if case == "infer":
+        return r["knn_ms"] + r["forward_ms"]
+    return r.get("step_ms")
 what = {"layer": "one layer, forward + backward (ms)", "infer": f"{layers}-layer inference, K-NN + forward (ms)", "train": f"{layers}-layer training step (ms)"}
 print(f"Measured {date} with `bash bench/gpu.sh` (GPU: {gpu}). Ratios are to flex on this machine's CPU in the same run.")
 if note:
