@@ -161,7 +161,8 @@ impl<'scope, T: TrainingTask + 'scope> Replicas<'scope, T> {
         let mut answers: Vec<Option<FromReplica>> = (0..self.devices.len()).map(|_| None).collect();
         let mut failure = None;
         for _ in active {
-            let (replica, answer) = self.from_replicas.recv().map_err(|_| replica_gone(0))?;
+            let (replica, answer) =
+                self.from_replicas.recv().map_err(|_| PccnError::Unsupported("every training replica stopped unexpectedly".into()))?;
             match answer {
                 FromReplica::Failed(e) => failure = failure.or(Some(e)),
                 answer => answers[replica] = Some(answer),
@@ -194,9 +195,15 @@ fn serve<T: TrainingTask>(
     let answer = |message| answers.send((replica, message)).is_ok();
     while let Ok(order) = orders.recv() {
         let ToReplica::Share { model, share } = order else { continue };
-        let forked = model.fork(&device);
-        let sum = match caught(&device, || task.loss_sum(&forked, share, &device)) {
-            Ok(sum) => sum,
+        // Everything that may panic runs under `caught`: a replica that died without answering
+        // would leave the training thread waiting for it.
+        let forked_and_summed = caught(&device, || {
+            let forked = model.fork(&device);
+            let sum = task.loss_sum(&forked, share, &device)?;
+            Ok((forked, sum))
+        });
+        let (forked, sum) = match forked_and_summed {
+            Ok(done) => done,
             Err(e) => {
                 if !answer(FromReplica::Failed(e)) {
                     return;
