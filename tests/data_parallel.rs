@@ -135,3 +135,17 @@ fn a_non_finite_loss_on_the_replicas_stops_training_cleanly() {
     assert!(matches!(err, TrainError::NonFiniteLoss { .. }), "expected a non-finite loss, got {err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_device_the_build_or_machine_lacks_is_refused_before_anything_is_written() {
+    let dir = temp_dir("dp-missing");
+    for (devices, expected) in [(r#"[flex, "wgpu:99"]"#, "device wgpu:99 is not available"), ("[cuda]", "device cuda is not available")] {
+        if cfg!(feature = "cuda") && devices == "[cuda]" {
+            continue; // a CUDA build may well have the device
+        }
+        let err = train(&experiment(&dir, devices, false, 1, "0.01"), &quiet()).unwrap_err().to_string();
+        assert!(err.contains(expected), "{devices}: {err}");
+        assert!(!dir.join("run").exists(), "{devices}: nothing written");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

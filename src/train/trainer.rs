@@ -131,6 +131,10 @@ fn newest_whole_checkpoint(store: &CheckpointStore, run_dir: &Path, quiet: bool)
 /// ([`TrainOutcome::AlreadyFinished`]), so the same command may be run again; an unfinished
 /// run or another experiment's is refused, saying which.
 pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSummary, TrainError> {
+    // A device this build or machine lacks is refused before any data is read.
+    for device in experiment.training_devices() {
+        device.try_device()?;
+    }
     // Held until training returns: a second pccn-train on this run folder is refused.
     let _lock = RunLock::acquire(&experiment.run_dir())?;
     if options.resume.is_none() {
