@@ -87,7 +87,13 @@ impl DeviceChoice {
                 }
                 match index {
                     None => Ok(Device::wgpu(DeviceKind::DefaultDevice)),
-                    Some(i) => adapters.into_iter().nth(i).ok_or_else(|| unavailable(past_the_end(i, self.backend))),
+                    Some(i) => {
+                        let found = adapters.len();
+                        adapters
+                            .into_iter()
+                            .nth(i)
+                            .ok_or_else(|| unavailable(format!("there is no device {i}: wgpu finds {found} (they count from 0)")))
+                    }
                 }
             }
             (BackendKind::Cuda, index) => cuda_device(index.unwrap_or(0)).map_err(unavailable),
@@ -109,14 +115,6 @@ impl DeviceChoice {
     pub fn try_autodiff_device(self) -> Result<Device, PccnError> {
         self.try_device().map(Device::autodiff)
     }
-}
-
-fn past_the_end(index: usize, backend: BackendKind) -> String {
-    let found = match backend {
-        BackendKind::Wgpu => Device::enumerate(DeviceType::Wgpu).len(),
-        _ => 0,
-    };
-    format!("there is no device {index}: {} finds {found} (they count from 0)", backend.name())
 }
 
 #[cfg(feature = "cuda")]

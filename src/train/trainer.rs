@@ -132,9 +132,7 @@ fn newest_whole_checkpoint(store: &CheckpointStore, run_dir: &Path, quiet: bool)
 /// run or another experiment's is refused, saying which.
 pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     // A device this build or machine lacks is refused before any data is read.
-    for device in experiment.training_devices() {
-        device.try_device()?;
-    }
+    let devices = experiment.training_devices().iter().map(|d| d.try_device()).collect::<Result<Vec<_>, _>>()?;
     // Held until training returns: a second pccn-train on this run folder is refused.
     let _lock = RunLock::acquire(&experiment.run_dir())?;
     if options.resume.is_none() {
@@ -157,24 +155,30 @@ pub fn train(experiment: &Experiment, options: &TrainOptions) -> Result<TrainSum
     }
     let listing = Instant::now();
     match experiment.spec().model.task() {
-        Task::Segmentation => run(experiment, options, SegmentationTask::load(experiment)?, listing),
-        Task::Classification => run(experiment, options, ClassificationTask::load(experiment)?, listing),
-        Task::Flow => run(experiment, options, FlowTask::load(experiment)?, listing),
+        Task::Segmentation => run(experiment, options, SegmentationTask::load(experiment)?, &devices, listing),
+        Task::Classification => run(experiment, options, ClassificationTask::load(experiment)?, &devices, listing),
+        Task::Flow => run(experiment, options, FlowTask::load(experiment)?, &devices, listing),
     }
 }
 
-fn run<T: TrainingTask>(experiment: &Experiment, options: &TrainOptions, task: T, listing: Instant) -> Result<TrainSummary, TrainError> {
+/// Trains `task` on `devices` (inference devices, the experiment's training devices in order).
+fn run<T: TrainingTask>(
+    experiment: &Experiment,
+    options: &TrainOptions,
+    task: T,
+    devices: &[burn::tensor::Device],
+    listing: Instant,
+) -> Result<TrainSummary, TrainError> {
     let listed_in = listing.elapsed().as_secs_f64();
     let run_dir = experiment.run_dir();
     // A fresh run's folder holds no checkpoint here: `train` judged it first.
     std::fs::create_dir_all(&run_dir).map_err(|e| PccnError::io(&run_dir, e))?;
 
-    let devices = experiment.training_devices();
-    let autodiff_devices = devices.iter().map(|d| d.try_autodiff_device()).collect::<Result<Vec<_>, _>>()?;
-    let inference_device = devices[0].try_device()?;
+    let autodiff_devices = devices.iter().map(|d| d.clone().autodiff()).collect();
+    let inference_device = devices[0].clone();
     std::thread::scope(|scope| {
         let step_devices = StepDevices::start(scope, &task, autodiff_devices);
-        train_epochs(experiment, options, &task, listed_in, &devices, step_devices, inference_device)
+        train_epochs(experiment, options, &task, listed_in, step_devices, inference_device)
     })
 }
 
@@ -184,7 +188,6 @@ fn train_epochs<T: TrainingTask>(
     options: &TrainOptions,
     task: &T,
     listed_in: f64,
-    devices: &[crate::DeviceChoice],
     step_devices: StepDevices<'_, T>,
     inference_device: burn::tensor::Device,
 ) -> Result<TrainSummary, TrainError> {
@@ -234,7 +237,7 @@ fn train_epochs<T: TrainingTask>(
         "training {} ({}) on {}: {parameters} parameters ({megabytes:.2} MB), {} (data ready in {listed_in:.1} s), run folder {}",
         spec.name,
         spec.model.name(),
-        devices.iter().map(ToString::to_string).collect::<Vec<_>>().join(", "),
+        experiment.training_devices().iter().map(ToString::to_string).collect::<Vec<_>>().join(", "),
         task.describe(),
         run_dir.display()
     ));
