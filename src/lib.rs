@@ -42,6 +42,7 @@ pub mod metrics;
 pub mod models;
 pub mod nn;
 pub mod predict;
+pub mod profile;
 pub mod rng;
 pub mod train;
 pub mod viz;

@@ -69,6 +69,9 @@ pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
 
     let mut times = vec![];
     for rep in 0..=opts.reps {
+        if rep == 1 {
+            crate::profile::reset_phases();
+        }
         let t0 = Instant::now();
         let logits = net.forward(features.clone(), positions.clone(), &neighbors, opts.path);
         let _ = to_vec(logits.slice([0..1, 0..1]));
@@ -82,6 +85,7 @@ pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
     let executed = net.flops(n, opts.neighbors, true) as f64 / 1e9;
     let layer_gflop = crate::nn::conv_flops(&net.blocks[net.blocks.len() - 1].conv, n, n, opts.neighbors) as f64 / 1e9;
     Ok(json!({
+        "phases_per_rep": crate::profile::phase_totals_json_per(opts.reps.max(1) as f64),
         "bench": "infer",
         "impl": "pccn",
         "path": opts.path.name(),

@@ -12,7 +12,7 @@ use super::layer_dump::dump_layer_evaluation;
 use super::{median_ms, peak_rss_mb, round2, round4};
 use crate::device::DeviceChoice;
 use crate::error::Result;
-use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+use crate::geometry::{CloudBatch, NeighborWindow, permute_rows, search_neighbors, spatial_order};
 use crate::nn::{ContinuousConv, ContinuousConvConfig, NeighborTensors, conv_flops, fused_conv_flops};
 use crate::rng::SplitMix64;
 
@@ -37,6 +37,9 @@ pub struct LayerBench {
     pub path: ConvPath,
     /// Write a self-describing record of one evaluation here.
     pub dump: Option<PathBuf>,
+    /// Sort the cloud into Morton order before the search (timed with it), so that the rows of
+    /// one point's neighbours lie close in memory.
+    pub reorder: bool,
 }
 
 /// The inputs of a layer run: `[n, 3]` positions and `[n, c]` features.
@@ -60,8 +63,14 @@ pub(crate) fn reference_layer(opts: &LayerBench, device: &burn::tensor::Device) 
 pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
     let (n, c) = (opts.points, opts.channels);
     let (coords, features) = synthetic_cloud(n, c, opts.seed);
-    let cloud = CloudBatch::single(coords.clone(), 3);
     let t = Instant::now();
+    let (coords, features) = if opts.reorder {
+        let order = spatial_order(&coords, 3);
+        (permute_rows(&coords, 3, &order), permute_rows(&features, c, &order))
+    } else {
+        (coords, features)
+    };
+    let cloud = CloudBatch::single(coords.clone(), 3);
     let neighborhood = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = t.elapsed().as_secs_f64() * 1e3;
 
@@ -73,6 +82,9 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
 
     let (mut forward, mut backward) = (vec![], vec![]);
     for rep in 0..=opts.reps {
+        if rep == 1 {
+            crate::profile::reset_phases();
+        }
         let input = Tensor::<2>::from_data(TensorData::new(features.clone(), [n, c]), &device).require_grad();
         device.sync().ok();
         let t0 = Instant::now();
@@ -99,6 +111,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
     let gflop = conv_flops(&layer, n, n, opts.neighbors) as f64 / 1e9;
     let fused_gflop = fused_conv_flops(&layer, n, n, opts.neighbors) as f64 / 1e9;
     Ok(json!({
+        "phases_per_rep": crate::profile::phase_totals_json_per(opts.reps.max(1) as f64),
         "bench": "layer",
         "impl": "pccn",
         "path": opts.path.name(),
@@ -108,6 +121,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
         "channels": c,
         "kernel_hidden": opts.kernel_hidden,
         "threads": rayon::current_num_threads(),
+        "morton_order": opts.reorder,
         "knn_ms": round2(knn_ms),
         "forward_ms": round2(forward_ms),
         "backward_ms": round2(backward_ms),

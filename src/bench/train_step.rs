@@ -13,7 +13,7 @@ use super::layer::synthetic_cloud;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2};
 use crate::device::DeviceChoice;
 use crate::error::Result;
-use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+use crate::geometry::{CloudBatch, NeighborWindow, permute_rows, search_neighbors, spatial_order};
 use crate::nn::NeighborTensors;
 use crate::rng::SplitMix64;
 use crate::train::cross_entropy;
@@ -39,6 +39,9 @@ pub struct TrainStepBench {
     pub seed: u64,
     /// Where to run (with autodiff).
     pub device: DeviceChoice,
+    /// Sort the cloud into Morton order before the search (timed with it), so that the rows of
+    /// one point's neighbours lie close in memory.
+    pub reorder: bool,
 }
 
 /// Classes of the random labels (as the baseline).
@@ -48,8 +51,14 @@ const CLASSES: usize = 13;
 pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> {
     let (n, c) = (opts.points, opts.channels);
     let (coords, features) = synthetic_cloud(n, c, opts.seed);
-    let cloud = CloudBatch::single(coords.clone(), 3);
     let t = Instant::now();
+    let (coords, features) = if opts.reorder {
+        let order = spatial_order(&coords, 3);
+        (permute_rows(&coords, 3, &order), permute_rows(&features, c, &order))
+    } else {
+        (coords, features)
+    };
+    let cloud = CloudBatch::single(coords.clone(), 3);
     let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = elapsed_ms(t);
 
@@ -67,6 +76,9 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
     let mut times = vec![];
     let mut last_loss = f32::NAN;
     for rep in 0..=opts.reps {
+        if rep == 1 {
+            crate::profile::reset_phases();
+        }
         let t0 = Instant::now();
         let logits = model.forward(features.clone(), positions.clone(), &neighbors, opts.path);
         let loss = cross_entropy(logits, labels.clone(), None, None);
@@ -81,6 +93,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
     }
     let step_ms = median_ms(times);
     Ok(json!({
+        "phases_per_rep": crate::profile::phase_totals_json_per(opts.reps.max(1) as f64),
         "bench": "train-step",
         "impl": "pccn",
         "path": opts.path.name(),
@@ -90,6 +103,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
         "channels": c,
         "layers": opts.layers,
         "threads": rayon::current_num_threads(),
+        "morton_order": opts.reorder,
         "knn_ms": round2(knn_ms),
         "step_ms": round2(step_ms),
         "points_per_s": round2(n as f64 / (step_ms / 1e3)),

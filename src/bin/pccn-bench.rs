@@ -70,6 +70,9 @@ enum Command {
         /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
         #[arg(long, value_name = "DIR")]
         dump: Option<PathBuf>,
+        /// Sort the cloud into Morton order before the search (timed with it).
+        #[arg(long)]
+        reorder: bool,
     },
     /// The baseline's 8-layer network over a real scan, neighbour search included.
     Infer {
@@ -158,6 +161,9 @@ enum Command {
         /// Where to run.
         #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
+        /// Sort the cloud into Morton order before the search (timed with it).
+        #[arg(long)]
+        reorder: bool,
     },
     /// Write a synthetic dataset at full size in the original on-disk layout of S3DIS or
     /// SemanticKITTI, for testing and timing the readers without the real data.
@@ -211,12 +217,12 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
             anyhow::ensure!(k > 0, "--k must be at least 1");
             run_knn_bench(&KnnBench { input, k, reps, device, dump, reorder })?
         }
-        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump } => {
+        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump, reorder } => {
             anyhow::ensure!(
                 points > 0 && neighbors > 0 && channels > 0 && kernel_hidden > 0,
                 "--points, --neighbors, --channels and --kernel-hidden must be at least 1"
             );
-            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump })?
+            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump, reorder })?
         }
         Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, no_reorder, path, seed, device } => {
             anyhow::ensure!(
@@ -240,12 +246,12 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
         Command::Network { config, frame, reps, reorder, seed, device } => {
             run_network_bench(&NetworkBench { config, frame, reps, reorder, seed, device })?
         }
-        Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device } => {
+        Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device, reorder } => {
             anyhow::ensure!(
                 points > 0 && neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
                 "--points, --neighbors, --channels, --layers and --kernel-hidden must be at least 1"
             );
-            run_train_step_bench(&TrainStepBench { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device })?
+            run_train_step_bench(&TrainStepBench { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device, reorder })?
         }
         Command::S3disParse { input, reps } => run_s3dis_parse_bench(&S3disParseBench { input, reps })?,
         Command::Synth { dataset, out, clouds, points, seed, sequences, quiet } => {

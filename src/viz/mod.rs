@@ -28,7 +28,6 @@ mod image;
 mod picture_style;
 mod png_file;
 mod training_curves;
-mod zlib;
 
 pub use bev_view::BevView;
 pub use chart::{CHART_FONT, Chart, chart_font, write_chart};

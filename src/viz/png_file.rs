@@ -1,25 +1,21 @@
-//! Writing pictures as PNG files.
+//! Writing pictures as PNG files, encoded by the `png` crate.
 
 use std::path::Path;
 
 use super::image::RgbImage;
-use super::zlib::zlib_compress;
 use crate::error::{PccnError, Result};
 use crate::io::write_atomically;
 
-/// The 8-bit RGB PNG encoding of `image` (no interlacing, filter type 0 on every row, the
-/// image data compressed by [`zlib_compress`](super::zlib)).
+/// The 8-bit RGB PNG encoding of `image` (no interlacing, the `png` crate's balanced
+/// compression).
 ///
 /// # Errors
-/// A message when the image is empty or its pixel buffer does not hold
-/// `width * height * 3` bytes.
+/// A message when the image is empty, its pixel buffer does not hold `width * height * 3`
+/// bytes, or the encoder refuses it (a side longer than PNG allows).
 pub fn encode_png(image: &RgbImage) -> std::result::Result<Vec<u8>, String> {
     let expected = image.width as usize * image.height as usize * 3;
     if image.width == 0 || image.height == 0 {
         return Err(format!("cannot write an empty {} x {} image", image.width, image.height));
-    }
-    if image.width > MAX_SIDE || image.height > MAX_SIDE {
-        return Err(format!("a {} x {} image is larger than PNG allows", image.width, image.height));
     }
     if image.pixels.len() != expected {
         return Err(format!(
@@ -29,62 +25,16 @@ pub fn encode_png(image: &RgbImage) -> std::result::Result<Vec<u8>, String> {
             image.pixels.len()
         ));
     }
-    let row = image.width as usize * 3;
-    let mut raw = Vec::with_capacity(expected + image.height as usize);
-    for line in image.pixels.chunks_exact(row) {
-        raw.push(0); // filter type: none
-        raw.extend_from_slice(line);
-    }
-    let mut header = Vec::with_capacity(13);
-    header.extend_from_slice(&image.width.to_be_bytes());
-    header.extend_from_slice(&image.height.to_be_bytes());
-    header.extend_from_slice(&[8, 2, 0, 0, 0]); // 8 bits, RGB, deflate, adaptive filters, no interlace
-    let data = zlib_compress(&raw);
-    if data.len() > MAX_SIDE as usize {
-        return Err(format!("the compressed image data ({} bytes) does not fit one PNG chunk", data.len()));
-    }
-    let mut png = SIGNATURE.to_vec();
-    write_chunk(&mut png, b"IHDR", &header);
-    write_chunk(&mut png, b"IDAT", &data);
-    write_chunk(&mut png, b"IEND", &[]);
-    Ok(png)
-}
-
-/// The eight bytes every PNG file starts with.
-const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
-/// The largest width, height and chunk length PNG allows.
-const MAX_SIDE: u32 = (1 << 31) - 1;
-
-/// Appends a chunk: length, type, data, CRC-32 of type and data.
-fn write_chunk(png: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    png.extend_from_slice(&(data.len() as u32).to_be_bytes());
-    let start = png.len();
-    png.extend_from_slice(kind);
-    png.extend_from_slice(data);
-    let crc = crc32(&png[start..]);
-    png.extend_from_slice(&crc.to_be_bytes());
-}
-
-/// The CRC-32 table (polynomial 0xEDB88320, as PNG and zlib use it).
-const CRC_TABLE: [u32; 256] = {
-    let mut table = [0u32; 256];
-    let mut n = 0;
-    while n < 256 {
-        let mut c = n as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-            k += 1;
-        }
-        table[n] = c;
-        n += 1;
-    }
-    table
-};
-
-/// CRC-32 of `bytes`.
-fn crc32(bytes: &[u8]) -> u32 {
-    !bytes.iter().fold(!0u32, |c, &b| CRC_TABLE[((c ^ b as u32) & 0xFF) as usize] ^ (c >> 8))
+    let mut bytes = Vec::new();
+    let encoding_error = |error: png::EncodingError| format!("cannot encode a {} x {} image as PNG: {error}", image.width, image.height);
+    let mut encoder = png::Encoder::new(&mut bytes, image.width, image.height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Balanced);
+    let mut writer = encoder.write_header().map_err(encoding_error)?;
+    writer.write_image_data(&image.pixels).map_err(encoding_error)?;
+    writer.finish().map_err(encoding_error)?;
+    Ok(bytes)
 }
 
 /// Writes an 8-bit RGB PNG atomically (to a temporary file in the same folder, then renamed
@@ -102,43 +52,14 @@ pub fn write_png(path: &Path, image: &RgbImage) -> Result<()> {
 mod tests {
     use super::*;
 
-    /// Decodes the PNGs [`encode_png`] writes: checks the signature and every chunk's CRC,
-    /// inflates the image data with an independent decoder, strips the row filter bytes.
-    /// Returns `(width, height, bit depth, colour type, pixels)`.
-    fn decode(bytes: &[u8]) -> (u32, u32, u8, u8, Vec<u8>) {
-        assert_eq!(&bytes[..8], &SIGNATURE);
-        let (mut at, mut header, mut data, mut ended) = (8, Vec::new(), Vec::new(), false);
-        while at < bytes.len() {
-            let len = u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
-            let body = &bytes[at + 4..at + 8 + len];
-            let crc = u32::from_be_bytes(bytes[at + 8 + len..at + 12 + len].try_into().unwrap());
-            assert_eq!(crc, crc32(body), "chunk CRC");
-            match &body[..4] {
-                b"IHDR" => header = body[4..].to_vec(),
-                b"IDAT" => data.extend_from_slice(&body[4..]),
-                b"IEND" => ended = true,
-                other => panic!("unexpected chunk {other:?}"),
-            }
-            at += 12 + len;
-        }
-        assert!(ended && header.len() == 13);
-        let width = u32::from_be_bytes(header[0..4].try_into().unwrap());
-        let height = u32::from_be_bytes(header[4..8].try_into().unwrap());
-        let row = width as usize * 3;
-        let raw = crate::viz::zlib::tests::inflate_zlib(&data, (row + 1) * height as usize);
-        let mut pixels = Vec::new();
-        for line in raw.chunks_exact(row + 1) {
-            assert_eq!(line[0], 0, "filter type");
-            pixels.extend_from_slice(&line[1..]);
-        }
-        (width, height, header[8], header[9], pixels)
-    }
-
-    #[test]
-    fn crc32_matches_the_check_value() {
-        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
-        // The IEND chunk every PNG ends with.
-        assert_eq!(crc32(b"IEND"), 0xAE42_6082);
+    /// Decodes a PNG with the `png` crate's decoder: `(width, height, bit depth, colour
+    /// type, pixels)`.
+    fn decode(bytes: &[u8]) -> (u32, u32, png::BitDepth, png::ColorType, Vec<u8>) {
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        let frame = reader.next_frame(&mut pixels).unwrap();
+        pixels.truncate(frame.buffer_size());
+        (frame.width, frame.height, frame.bit_depth, frame.color_type, pixels)
     }
 
     #[test]
@@ -151,11 +72,29 @@ mod tests {
         let path = dir.join("picture.png");
         write_png(&path, &image).unwrap();
         let (width, height, depth, colour_type, pixels) = decode(&std::fs::read(&path).unwrap());
-        assert_eq!((width, height, depth, colour_type), (7, 3, 8, 2));
+        assert_eq!((width, height), (7, 3));
+        assert_eq!((depth, colour_type), (png::BitDepth::Eight, png::ColorType::Rgb));
         assert_eq!(pixels, image.pixels);
         // Nothing but the picture is left in the folder.
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_large_noisy_picture_round_trips() {
+        // Enough rows and varied bytes that the encoder filters rows and compresses in
+        // several blocks.
+        let (width, height) = (301, 157);
+        let mut image = RgbImage::new(width, height, [0; 3]);
+        let mut state = 12_345u32;
+        for byte in &mut image.pixels {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            *byte = (state >> 24) as u8;
+        }
+        let bytes = encode_png(&image).unwrap();
+        let (w, h, _, _, pixels) = decode(&bytes);
+        assert_eq!((w, h), (width, height));
+        assert_eq!(pixels, image.pixels);
     }
 
     #[test]

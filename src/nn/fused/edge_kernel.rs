@@ -512,6 +512,60 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn simd_backward_matches_the_scalar_backward() {
+        // Hidden widths with a specialised pre-activation product (8, 16, 32, 64) and one
+        // without (9); odd k leaves a block of one slot; some slots padded.
+        let cases = [
+            (32, 32, EdgeActivation::Relu),
+            (32, 32, EdgeActivation::Tanh),
+            (16, 8, EdgeActivation::Relu),
+            (8, 16, EdgeActivation::Tanh),
+            (64, 64, EdgeActivation::Relu),
+            (32, 9, EdgeActivation::Relu),
+        ];
+        for &(o, h, act) in &cases {
+            let (m, n, k) = (45, 30, 7);
+            let (qa, sb, pp, w1, b1) = (values(m * h, 21), values(n * h, 22), values(n * o, 23), values(h * o, 24), values(o, 25));
+            let indices: Vec<u32> = (0..m * k).map(|x| (x * 11 % n) as u32).collect();
+            let weights: Vec<f32> = (0..m * k).map(|x| if x % 5 == 2 { 0.0 } else { 0.25 + (x % 4) as f32 }).collect();
+            let grad = values(m * o, 26);
+            let p = EdgeProblem {
+                query_terms: &qa,
+                support_terms: &sb,
+                projected: &pp,
+                w1: &w1,
+                b1: &b1,
+                indices: &indices,
+                weights: &weights,
+                row_weights: false,
+                activation: act,
+                m,
+                n,
+                k,
+                h,
+                o,
+            };
+            let fast = edge_backward(&p, &grad);
+            let mut d_query = vec![0.0; m * h];
+            let mut slow = Partial::zeros(n, h, o);
+            backward_rows::<0>(&p, &grad, 0, &mut d_query, &mut slow);
+            let pairs = [
+                ("query terms", &fast.query_terms, &d_query),
+                ("support terms", &fast.support_terms, &slow.d_support),
+                ("projected", &fast.projected, &slow.d_projected),
+                ("w1", &fast.w1, &slow.d_w1),
+                ("b1", &fast.b1, &slow.d_b1),
+            ];
+            for (what, fast, slow) in pairs {
+                assert_eq!(fast.len(), slow.len());
+                for (a, b) in fast.iter().zip(slow.iter()) {
+                    assert!((a - b).abs() <= 1e-3 * (1.0 + b.abs()), "{what}: {a} vs {b} (o = {o}, h = {h}, {act:?})");
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -167,31 +167,50 @@ unsafe fn activations(p: &EdgeProblem, a_i: &[f32], b_j: &[f32], act: &mut [f32]
     count
 }
 
-/// `g = b1 + sum_{t live} act[t] W1[t, :]`, over four sets of accumulators so that the FMAs
-/// of consecutive units do not wait on each other.
+/// `g = b1 + sum_{t live} act[t] W1[t, :]`.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn kernel_row<const N: usize>(p: &EdgeProblem, act: &[f32], live: &[u32]) -> [__m256; N] {
+    // Enough accumulator sets that about 8 FMA chains are in flight (two FMA units, four
+    // cycles of latency), few enough that they stay in the 16 vector registers with the
+    // broadcast and the loaded W1 row: 4 x N = 16 registers for N = 4 spilled on every unit.
+    // SAFETY: as the callers'.
+    unsafe {
+        match N {
+            1 | 2 => kernel_row_sets::<N, 4>(p, act, live),
+            4 => kernel_row_sets::<N, 2>(p, act, live),
+            _ => kernel_row_sets::<N, 1>(p, act, live),
+        }
+    }
+}
+
+/// [`kernel_row`] over `S` sets of accumulators, consecutive live units in different sets.
+#[inline(always)]
+unsafe fn kernel_row_sets<const N: usize, const S: usize>(p: &EdgeProblem, act: &[f32], live: &[u32]) -> [__m256; N] {
     let o = 8 * N;
-    let mut g = [unsafe { load::<N>(p.b1.as_ptr()) }, [_mm256_setzero_ps(); N], [_mm256_setzero_ps(); N], [_mm256_setzero_ps(); N]];
+    // SAFETY (the intrinsics): inlined into functions compiled with AVX2 and FMA.
+    let mut g = [[unsafe { _mm256_setzero_ps() }; N]; S];
+    g[0] = unsafe { load::<N>(p.b1.as_ptr()) };
     let (w1, act_ptr) = (p.w1.as_ptr(), act.as_ptr());
-    let quads = live.len() / 4;
-    for q in 0..quads {
+    let groups = live.len() / S;
+    for q in 0..groups {
         for (u, acc) in g.iter_mut().enumerate() {
             // SAFETY: live indices are < h, the length of act and the row count of W1.
             unsafe {
-                let t = *live.get_unchecked(4 * q + u) as usize;
+                let t = *live.get_unchecked(S * q + u) as usize;
                 fma_row(acc, _mm256_broadcast_ss(&*act_ptr.add(t)), w1.add(t * o));
             }
         }
     }
-    for &t in &live[4 * quads..] {
+    for &t in &live[S * groups..] {
         let t = t as usize;
         unsafe { fma_row(&mut g[0], _mm256_set1_ps(act[t]), w1.add(t * o)) };
     }
     let mut out = g[0];
-    for l in 0..N {
-        out[l] = _mm256_add_ps(_mm256_add_ps(g[0][l], g[1][l]), _mm256_add_ps(g[2][l], g[3][l]));
+    for set in &g[1..] {
+        for l in 0..N {
+            out[l] = unsafe { _mm256_add_ps(out[l], set[l]) };
+        }
     }
     out
 }
@@ -251,7 +270,7 @@ pub(super) unsafe fn backward<const N: usize>(
     d_b1: &mut [f32],
 ) -> bool {
     let o = 8 * N;
-    let (h, k) = (p.h, p.k);
+    let h = p.h;
     if p.o != o || h == 0 {
         return false;
     }
@@ -259,74 +278,130 @@ pub(super) unsafe fn backward<const N: usize>(
     assert_eq!(d_support.len(), p.n * h);
     assert_eq!(d_w1.len(), h * o);
     assert_eq!(d_b1.len(), o);
+    let mut grads = BackwardSums { d_query, d_projected, d_support, d_w1, d_b1 };
+    // SAFETY: as this function's.
+    unsafe {
+        match h {
+            8 => backward_rows::<N, 1, 2>(p, grad_out, first, &mut grads),
+            16 => backward_rows::<N, 2, 2>(p, grad_out, first, &mut grads),
+            32 => backward_rows::<N, 4, 2>(p, grad_out, first, &mut grads),
+            64 => backward_rows::<N, 8, 1>(p, grad_out, first, &mut grads),
+            _ => backward_rows::<N, 0, 1>(p, grad_out, first, &mut grads),
+        }
+    }
+    true
+}
+
+/// The gradients one task accumulates (see [`backward`]).
+struct BackwardSums<'a> {
+    d_query: &'a mut [f32],
+    d_projected: &'a mut [f32],
+    d_support: &'a mut [f32],
+    d_w1: &'a mut [f32],
+    d_b1: &'a mut [f32],
+}
+
+/// [`backward`] for `o = 8 * N` and `h = 8 * M` (`M = 0`: any `h`). With `M > 0` the gradient
+/// through the kernel's second layer, `W1 dg` for every slot of a row, is one small matrix
+/// product per row, `E` slots against each loaded row of `W1^T`; with `M = 0` it is a dot
+/// product per live unit and slot.
+#[inline(always)]
+unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
+    p: &EdgeProblem,
+    grad_out: &[f32],
+    first: usize,
+    sums: &mut BackwardSums,
+) {
+    let o = 8 * N;
+    let (h, k) = (p.h, p.k);
     let w1 = p.w1.as_ptr();
-    // Per-row scratch: activations [k, h] (zero where dead or the slot is empty) and the kernel
-    // output gradients [k, o].
+    // W1 transposed, [o, h]: row c holds every unit's weight to output c.
+    let mut w1t = vec![0.0f32; o * h];
+    for t in 0..h {
+        for c in 0..o {
+            w1t[c * h + t] = p.w1[t * o + c];
+        }
+    }
+    // Per-row scratch: activations and their derivatives [k, h] (zero where the slot is
+    // empty), the kernel output gradients [k, o].
     let mut acts = vec![0.0f32; k * h];
-    let mut deriv = vec![0.0f32; h];
+    let mut derivs = vec![0.0f32; k * h];
     let mut live = vec![0u32; h + 8];
     let mut dgs = vec![0.0f32; k * o];
-    let mut d_b1_acc = [_mm256_setzero_ps(); N];
+    // SAFETY (the intrinsics): this function is inlined into one compiled with AVX2 and FMA.
+    let mut d_b1_acc = [unsafe { _mm256_setzero_ps() }; N];
+    let BackwardSums { d_query, d_projected, d_support, d_w1, d_b1 } = sums;
     for (r, d_a_i) in d_query.chunks_exact_mut(h).enumerate() {
         let i = first + r;
         let go = unsafe { load::<N>(grad_out.as_ptr().add(i * o)) };
         let a_i = &p.query_terms[i * h..(i + 1) * h];
         for s in 0..k {
             let ahead = [p.support_terms.as_ptr(), p.projected.as_ptr(), d_support.as_ptr(), d_projected.as_ptr()];
-            prefetch_slot(p, i * k + s, &ahead, &[h, o, h, o]);
+            unsafe { prefetch_slot(p, i * k + s, &ahead, &[h, o, h, o]) };
             let act = &mut acts[s * h..(s + 1) * h];
+            let deriv = &mut derivs[s * h..(s + 1) * h];
             let dg_row = &mut dgs[s * o..(s + 1) * o];
             let w = p.weight(i, s);
             if w == 0.0 {
                 act.fill(0.0);
+                deriv.fill(0.0);
                 dg_row.fill(0.0);
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
             let b_j = &p.support_terms[j * h..(j + 1) * h];
-            let count = unsafe { activations(p, a_i, b_j, act, Some(&mut deriv), &mut live) };
+            let count = unsafe { activations(p, a_i, b_j, act, Some(deriv), &mut live) };
             let live = &live[..count];
             let g = unsafe { kernel_row::<N>(p, act, live) };
             // dP_j += w go ⊙ g;  dg = w go ⊙ P_j.
-            let wv = _mm256_set1_ps(w);
+            let wv = unsafe { _mm256_set1_ps(w) };
             let d_p_j = unsafe { d_projected.as_mut_ptr().add(j * o) };
             let mut d_p = unsafe { load::<N>(d_p_j) };
             let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
-            let mut dg = [_mm256_setzero_ps(); N];
+            let mut dg = [unsafe { _mm256_setzero_ps() }; N];
             for l in 0..N {
-                let wg = _mm256_mul_ps(wv, go[l]);
-                d_p[l] = _mm256_fmadd_ps(wg, g[l], d_p[l]);
-                dg[l] = _mm256_mul_ps(wg, p_j[l]);
-                d_b1_acc[l] = _mm256_add_ps(d_b1_acc[l], dg[l]);
+                unsafe {
+                    let wg = _mm256_mul_ps(wv, go[l]);
+                    d_p[l] = _mm256_fmadd_ps(wg, g[l], d_p[l]);
+                    dg[l] = _mm256_mul_ps(wg, p_j[l]);
+                    d_b1_acc[l] = _mm256_add_ps(d_b1_acc[l], dg[l]);
+                }
             }
             unsafe { store(d_p_j, &d_p) };
             unsafe { store(dg_row.as_mut_ptr(), &dg) };
-            // d pre-activation = (W1 dg)[t] * act'(t), needed only where act' != 0 (for ReLU,
-            // exactly the live units; tanh's units are all live).
-            let d_b_j = &mut d_support[j * h..(j + 1) * h];
-            for &t in live {
-                let t = t as usize;
-                let row = unsafe { w1.add(t * o) };
-                let mut dot = _mm256_mul_ps(unsafe { _mm256_loadu_ps(row) }, dg[0]);
-                for l in 1..N {
-                    dot = _mm256_fmadd_ps(unsafe { _mm256_loadu_ps(row.add(8 * l)) }, dg[l], dot);
+            if M == 0 {
+                // d pre-activation = (W1 dg)[t] * act'(t), needed only where act' != 0 (for
+                // ReLU, exactly the live units; tanh's units are all live).
+                let d_b_j = &mut d_support[j * h..(j + 1) * h];
+                for &t in live {
+                    let t = t as usize;
+                    let row = unsafe { w1.add(t * o) };
+                    let mut dot = unsafe { _mm256_mul_ps(_mm256_loadu_ps(row), dg[0]) };
+                    for l in 1..N {
+                        dot = unsafe { _mm256_fmadd_ps(_mm256_loadu_ps(row.add(8 * l)), dg[l], dot) };
+                    }
+                    let d = unsafe { hsum(dot) } * deriv[t];
+                    d_a_i[t] += d;
+                    d_b_j[t] -= d;
                 }
-                let d = unsafe { hsum(dot) } * deriv[t];
-                d_a_i[t] += d;
-                d_b_j[t] -= d;
             }
+        }
+        if M > 0 {
+            unsafe { pre_activation_gradients::<M, E>(p, i, &w1t, &dgs, &derivs, d_a_i, d_support) };
         }
         // dW1 += acts^T dgs over this row, two W1 rows at a time (empty slots hold zeros).
         let mut t = 0;
         while t + 1 < h {
-            let mut r0 = [_mm256_setzero_ps(); N];
-            let mut r1 = [_mm256_setzero_ps(); N];
+            let mut r0 = [unsafe { _mm256_setzero_ps() }; N];
+            let mut r1 = [unsafe { _mm256_setzero_ps() }; N];
             for s in 0..k {
-                let dg = unsafe { load::<N>(dgs.as_ptr().add(s * o)) };
-                let (a0, a1) = (_mm256_set1_ps(acts[s * h + t]), _mm256_set1_ps(acts[s * h + t + 1]));
-                for l in 0..N {
-                    r0[l] = _mm256_fmadd_ps(a0, dg[l], r0[l]);
-                    r1[l] = _mm256_fmadd_ps(a1, dg[l], r1[l]);
+                unsafe {
+                    let dg = load::<N>(dgs.as_ptr().add(s * o));
+                    let (a0, a1) = (_mm256_set1_ps(acts[s * h + t]), _mm256_set1_ps(acts[s * h + t + 1]));
+                    for l in 0..N {
+                        r0[l] = _mm256_fmadd_ps(a0, dg[l], r0[l]);
+                        r1[l] = _mm256_fmadd_ps(a1, dg[l], r1[l]);
+                    }
                 }
             }
             unsafe { add_row(d_w1.as_mut_ptr().add(t * o), &r0) };
@@ -334,7 +409,7 @@ pub(super) unsafe fn backward<const N: usize>(
             t += 2;
         }
         if t < h {
-            let mut r0 = [_mm256_setzero_ps(); N];
+            let mut r0 = [unsafe { _mm256_setzero_ps() }; N];
             for s in 0..k {
                 unsafe { fma_row(&mut r0, _mm256_set1_ps(acts[s * h + t]), dgs.as_ptr().add(s * o)) };
             }
@@ -342,7 +417,71 @@ pub(super) unsafe fn backward<const N: usize>(
         }
     }
     unsafe { add_row(d_b1.as_mut_ptr(), &d_b1_acc) };
-    true
+}
+
+/// The gradients of output row `i`'s pre-activations, `(W1 dg_s) ⊙ act'_s` for every slot `s`,
+/// into `d_a_i` (summed over the slots) and each slot's support row of `d_support`
+/// (subtracted): `E` slots at a time, each loaded row of `W1^T` used by all `E`.
+///
+/// # Shapes
+/// - w1t: `[o, h]`, dgs: `[k, o]`, derivs: `[k, h]` (zero in empty slots), d_a_i: `[h]`
+///
+/// # Safety
+/// AVX2 and FMA must be enabled in the caller; `h = 8 * M`.
+#[inline(always)]
+unsafe fn pre_activation_gradients<const M: usize, const E: usize>(
+    p: &EdgeProblem,
+    i: usize,
+    w1t: &[f32],
+    dgs: &[f32],
+    derivs: &[f32],
+    d_a_i: &mut [f32],
+    d_support: &mut [f32],
+) {
+    let (h, k, o) = (p.h, p.k, p.o);
+    debug_assert_eq!(h, 8 * M);
+    // SAFETY (the intrinsics): as the caller's; every pointer below stays inside its slice.
+    let mut d_a = [unsafe { _mm256_setzero_ps() }; M];
+    let mut s = 0;
+    while s < k {
+        let block = E.min(k - s);
+        let mut acc = [[unsafe { _mm256_setzero_ps() }; M]; E];
+        for c in 0..o {
+            let row = unsafe { w1t.as_ptr().add(c * h) };
+            let mut dg_c = [unsafe { _mm256_setzero_ps() }; E];
+            for e in 0..block {
+                dg_c[e] = unsafe { _mm256_broadcast_ss(&*dgs.as_ptr().add((s + e) * o + c)) };
+            }
+            for l in 0..M {
+                let w = unsafe { _mm256_loadu_ps(row.add(8 * l)) };
+                for e in 0..E {
+                    acc[e][l] = unsafe { _mm256_fmadd_ps(dg_c[e], w, acc[e][l]) };
+                }
+            }
+        }
+        for e in 0..block {
+            if p.weight(i, s + e) == 0.0 {
+                continue;
+            }
+            let j = p.indices[i * k + s + e] as usize;
+            let deriv = unsafe { derivs.as_ptr().add((s + e) * h) };
+            let d_b_j = unsafe { d_support.as_mut_ptr().add(j * h) };
+            for l in 0..M {
+                unsafe {
+                    let d = _mm256_mul_ps(acc[e][l], _mm256_loadu_ps(deriv.add(8 * l)));
+                    d_a[l] = _mm256_add_ps(d_a[l], d);
+                    _mm256_storeu_ps(d_b_j.add(8 * l), _mm256_sub_ps(_mm256_loadu_ps(d_b_j.add(8 * l)), d));
+                }
+            }
+        }
+        s += block;
+    }
+    for l in 0..M {
+        unsafe {
+            let row = d_a_i.as_mut_ptr().add(8 * l);
+            _mm256_storeu_ps(row, _mm256_add_ps(_mm256_loadu_ps(row), d_a[l]));
+        }
+    }
 }
 
 /// `row += v`.

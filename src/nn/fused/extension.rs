@@ -5,11 +5,14 @@
 
 #![allow(deprecated)] // NdArray is deprecated in burn 0.22 but still supported here.
 
+use std::borrow::Cow;
+
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
 use burn::backend::fusion::custom::TensorSpec;
 use burn::backend::tensor::{FloatTensor, IntTensor};
 use burn::backend::{AutodiffBackend, Backend, DType, ExtensionType, Flex, NdArray, Shape, TensorMetadata, backend_extension};
@@ -17,6 +20,7 @@ use burn::tensor::{TensorData, try_read_sync};
 use rayon::prelude::*;
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem, edge_backward, edge_forward};
+use crate::profile::{Phase, timed};
 
 /// The gradients of [`FusedConvBackend::fused_edge_conv_backward`], each shaped like its input.
 #[derive(ExtensionType, Debug)]
@@ -118,7 +122,7 @@ macro_rules! host_fused_conv_backend {
                 weights: FloatTensor<Self>,
                 tanh: bool,
             ) -> FloatTensor<Self> {
-                host_forward::<Self>(HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
+                host_forward::<Self>(&HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh })
             }
 
             fn fused_edge_conv_backward(
@@ -133,7 +137,7 @@ macro_rules! host_fused_conv_backend {
                 grad_out: FloatTensor<Self>,
             ) -> FusedConvGradients<Self> {
                 let inputs = HostInputs { query_terms, support_terms, projected, w1, b1, indices, weights, tanh };
-                host_backward::<Self>(inputs, grad_out)
+                host_backward::<Self>(&inputs, grad_out)
             }
         }
     };
@@ -155,21 +159,70 @@ struct HostInputs<B: Backend> {
     tanh: bool,
 }
 
-/// The inputs copied to host memory, with their sizes.
-struct HostData {
-    query_terms: Vec<f32>,
-    support_terms: Vec<f32>,
-    projected: Vec<f32>,
-    w1: Vec<f32>,
-    b1: Vec<f32>,
-    indices: Vec<u32>,
-    weights: Vec<f32>,
+/// Host-memory views of a CPU backend's tensors: borrowed from the backend's own buffer where
+/// it can be read in place (Flex), copied out otherwise (NdArray, or a strided Flex view).
+trait HostTensors: Backend {
+    /// The values of `t` as row-major f32.
+    fn host_floats(t: &FloatTensor<Self>) -> Cow<'_, [f32]>;
+    /// The values of `t` as `u32`, each checked to be in `0..n`.
+    fn host_indices(t: &IntTensor<Self>, n: usize) -> Cow<'_, [u32]>;
+}
+
+impl HostTensors for Flex {
+    fn host_floats(t: &FlexTensor) -> Cow<'_, [f32]> {
+        match t.as_slice::<f32>() {
+            Some(values) => Cow::Borrowed(values),
+            None => Cow::Owned(read_floats::<Flex>(t.clone())),
+        }
+    }
+
+    fn host_indices(t: &FlexTensor, n: usize) -> Cow<'_, [u32]> {
+        match t.as_slice::<i32>() {
+            Some(values) => {
+                check_indices(values, n);
+                // SAFETY: i32 and u32 have the same size and alignment, every bit pattern is a
+                // valid u32, and the check above found every value in 0..n (so none negative).
+                Cow::Borrowed(unsafe { std::slice::from_raw_parts(values.as_ptr() as *const u32, values.len()) })
+            }
+            None => Cow::Owned(read_indices::<Flex>(t.clone(), n)),
+        }
+    }
+}
+
+impl HostTensors for NdArray {
+    fn host_floats(t: &FloatTensor<Self>) -> Cow<'_, [f32]> {
+        Cow::Owned(read_floats::<NdArray>(t.clone()))
+    }
+
+    fn host_indices(t: &IntTensor<Self>, n: usize) -> Cow<'_, [u32]> {
+        Cow::Owned(read_indices::<NdArray>(t.clone(), n))
+    }
+}
+
+/// Panics naming the first index outside `0..n` (checked in parallel: a lidar frame's table
+/// has millions of entries, checked once per layer).
+fn check_indices(values: &[i32], n: usize) {
+    let bad = values.par_chunks(1 << 16).find_map_any(|chunk| chunk.iter().find(|&&x| x < 0 || x as usize >= n).copied());
+    if let Some(x) = bad {
+        panic!("neighbour index {x} is outside the {n} support points");
+    }
+}
+
+/// The inputs in host memory, with their sizes.
+struct HostData<'a> {
+    query_terms: Cow<'a, [f32]>,
+    support_terms: Cow<'a, [f32]>,
+    projected: Cow<'a, [f32]>,
+    w1: Cow<'a, [f32]>,
+    b1: Cow<'a, [f32]>,
+    indices: Cow<'a, [u32]>,
+    weights: Cow<'a, [f32]>,
     row_weights: bool,
     activation: EdgeActivation,
     dims: [usize; 5],
 }
 
-impl HostData {
+impl HostData<'_> {
     fn problem(&self) -> EdgeProblem<'_> {
         let [m, n, k, h, o] = self.dims;
         EdgeProblem {
@@ -251,49 +304,51 @@ pub(super) fn call_shape(
     CallShape { m, n, k, h, o, row_weights: wk == 1 && k != 1 }
 }
 
-fn to_host<B: Backend>(inputs: HostInputs<B>) -> HostData {
+fn host_data<B: HostTensors>(inputs: &HostInputs<B>) -> HostData<'_> {
     let CallShape { m, n, k, h, o, row_weights } =
         call_shape(&inputs.query_terms, &inputs.support_terms, &inputs.projected, &inputs.w1, &inputs.b1, &inputs.indices, &inputs.weights);
-    HostData {
-        query_terms: read_floats::<B>(inputs.query_terms),
-        support_terms: read_floats::<B>(inputs.support_terms),
-        projected: read_floats::<B>(inputs.projected),
-        w1: read_floats::<B>(inputs.w1),
-        b1: read_floats::<B>(inputs.b1),
-        indices: read_indices::<B>(inputs.indices, n),
-        weights: read_floats::<B>(inputs.weights),
+    let indices = timed(Phase::FusedIndicesToHost, || B::host_indices(&inputs.indices, n));
+    timed(Phase::FusedInputsToHost, || HostData {
+        query_terms: B::host_floats(&inputs.query_terms),
+        support_terms: B::host_floats(&inputs.support_terms),
+        projected: B::host_floats(&inputs.projected),
+        w1: B::host_floats(&inputs.w1),
+        b1: B::host_floats(&inputs.b1),
+        indices,
+        weights: B::host_floats(&inputs.weights),
         row_weights,
         activation: if inputs.tanh { EdgeActivation::Tanh } else { EdgeActivation::Relu },
         dims: [m, n, k, h, o],
-    }
+    })
 }
 
 fn upload<B: Backend>(values: Vec<f32>, shape: Vec<usize>, device: &B::Device) -> FloatTensor<B> {
     B::float_from_data(TensorData::new(values, shape), device)
 }
 
-/// Forward on any backend whose tensors can be read synchronously.
-fn host_forward<B: Backend>(inputs: HostInputs<B>) -> FloatTensor<B> {
+/// Forward on a CPU backend.
+fn host_forward<B: HostTensors>(inputs: &HostInputs<B>) -> FloatTensor<B> {
     let device = inputs.query_terms.device();
-    let host = to_host(inputs);
+    let host = host_data(inputs);
     let [m, _, _, _, o] = host.dims;
-    upload::<B>(edge_forward(&host.problem()), vec![m, o], &device)
+    let out = timed(Phase::FusedForwardKernel, || edge_forward(&host.problem()));
+    timed(Phase::FusedUpload, || upload::<B>(out, vec![m, o], &device))
 }
 
-/// Gradients for (query terms, support terms, projected, w1, b1).
-fn host_backward<B: Backend>(inputs: HostInputs<B>, grad: FloatTensor<B>) -> FusedConvGradients<B> {
+/// Gradients for (query terms, support terms, projected, w1, b1) on a CPU backend.
+fn host_backward<B: HostTensors>(inputs: &HostInputs<B>, grad: FloatTensor<B>) -> FusedConvGradients<B> {
     let device = inputs.query_terms.device();
-    let host = to_host(inputs);
-    let grad = read_floats::<B>(grad);
+    let host = host_data(inputs);
+    let grad = timed(Phase::FusedInputsToHost, || B::host_floats(&grad));
     let [m, n, _, h, o] = host.dims;
-    let g = edge_backward(&host.problem(), &grad);
-    FusedConvGradients {
+    let g = timed(Phase::FusedBackwardKernel, || edge_backward(&host.problem(), &grad));
+    timed(Phase::FusedUpload, || FusedConvGradients {
         query_terms: upload::<B>(g.query_terms, vec![m, h], &device),
         support_terms: upload::<B>(g.support_terms, vec![n, h], &device),
         projected: upload::<B>(g.projected, vec![n, o], &device),
         w1: upload::<B>(g.w1, vec![h, o], &device),
         b1: upload::<B>(g.b1, vec![o], &device),
-    }
+    })
 }
 
 /// Backward of [`FusedConvBackend::fused_edge_conv`]: keeps only the (small) inputs and
