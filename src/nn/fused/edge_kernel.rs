@@ -203,11 +203,12 @@ fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
     if super::edge_simd::available() {
         // SAFETY: `available` checked that the CPU has AVX2 and FMA.
         let done = unsafe {
+            use super::edge_simd::{forward, forward_paired};
             match p.o {
-                8 => super::edge_simd::forward::<1>(p, first, out),
-                16 => super::edge_simd::forward::<2>(p, first, out),
-                32 => super::edge_simd::forward::<4>(p, first, out),
-                64 => super::edge_simd::forward::<8>(p, first, out),
+                8 => forward_paired::<1>(p, first, out) || forward::<1>(p, first, out),
+                16 => forward_paired::<2>(p, first, out) || forward::<2>(p, first, out),
+                32 => forward_paired::<4>(p, first, out) || forward::<4>(p, first, out),
+                64 => forward::<8>(p, first, out),
                 _ => false,
             }
         };
@@ -446,6 +447,8 @@ mod tests {
             (32, 32, EdgeActivation::Relu),
             (64, 16, EdgeActivation::Relu),
             (16, 48, EdgeActivation::Relu),
+            (8, 16, EdgeActivation::Relu),
+            (16, 12, EdgeActivation::Relu),
         ];
         for &(o, h, act) in &cases {
             let (m, n, k) = (70, 50, 5);

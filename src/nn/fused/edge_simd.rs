@@ -1,7 +1,10 @@
 //! AVX2 + FMA versions of the edge kernel's loops, for output widths `o = 8 * N` (N = 1, 2, 4,
 //! 8): a row of `o` values lives in `N` vector registers. Hidden activations are compacted to
 //! their non-zero entries first (half of them under ReLU), so no FLOP is spent on a zero and no
-//! branch depends on the data.
+//! branch depends on the data. The ReLU forward pass takes a row's live slots two at a time
+//! (`forward_paired`): each `W1` row is loaded once for both slots, over the units live in
+//! either; one slot at a time the kernel was bound by those loads (1.5x slower on a Morton-ordered
+//! cloud, o = h = 32, K = 32).
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
@@ -252,6 +255,144 @@ pub(super) unsafe fn forward<const N: usize>(p: &EdgeProblem, first: usize, out:
     true
 }
 
+/// Forward over rows `first..` for ReLU kernels, two live slots of a row at a time: each
+/// loaded `W1` row is multiplied into both slots' kernel rows, and the hidden units dead in
+/// both slots are skipped. Returns false (doing nothing) unless `o = 8 * N` with `N <= 4` (two
+/// kernel rows, a `W1` row and two broadcasts fit the 16 vector registers) and ReLU.
+///
+/// # Safety
+/// As [`forward`].
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
+    let o = 8 * N;
+    if p.o != o || N > 4 || p.activation != EdgeActivation::Relu {
+        return false;
+    }
+    let (h, k) = (p.h, p.k);
+    let mut act = vec![0.0f32; h];
+    let (mut act0, mut act1) = (vec![0.0f32; h], vec![0.0f32; h]);
+    let mut live = vec![0u32; h + 8];
+    for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
+        let i = first + r;
+        let mut acc = [_mm256_setzero_ps(); N];
+        let a_i = &p.query_terms[i * h..(i + 1) * h];
+        // A live slot waiting for a partner: (support point, weight).
+        let mut waiting: Option<(usize, f32)> = None;
+        for s in 0..k {
+            prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
+            let w = p.weight(i, s);
+            if w == 0.0 {
+                continue;
+            }
+            let j = p.indices[i * k + s] as usize;
+            let Some((j0, w0)) = waiting.take() else {
+                waiting = Some((j, w));
+                continue;
+            };
+            let count = unsafe { pair_activations(p, a_i, [j0, j], [&mut act0, &mut act1], None, &mut live) };
+            let [g0, g1] = unsafe { kernel_rows_paired::<N>(p, [&act0, &act1], &live[..count]) };
+            let (p0, p1) = unsafe { (load::<N>(p.projected.as_ptr().add(j0 * o)), load::<N>(p.projected.as_ptr().add(j * o))) };
+            let (wv0, wv1) = (_mm256_set1_ps(w0), _mm256_set1_ps(w));
+            for l in 0..N {
+                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv0, g0[l]), p0[l], acc[l]);
+                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv1, g1[l]), p1[l], acc[l]);
+            }
+        }
+        if let Some((j, w)) = waiting {
+            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
+            let g = unsafe { kernel_row::<N>(p, &act, &live[..count]) };
+            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
+            let wv = _mm256_set1_ps(w);
+            for l in 0..N {
+                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g[l]), p_j[l], acc[l]);
+            }
+        }
+        unsafe { store(out_row.as_mut_ptr(), &acc) };
+    }
+    true
+}
+
+/// ReLU activations of two slots of row `a_i` with support points `j = [j0, j1]` into `acts`
+/// (each `[h]`), and with `derivs` their derivatives (1 where positive, else 0); the indices of
+/// the units live in either slot into `live` (room for `h + 8`), returning their count.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn pair_activations(
+    p: &EdgeProblem,
+    a_i: &[f32],
+    j: [usize; 2],
+    acts: [&mut [f32]; 2],
+    mut derivs: Option<[&mut [f32]; 2]>,
+    live: &mut [u32],
+) -> usize {
+    let h = p.h;
+    let (b0, b1) = (&p.support_terms[j[0] * h..(j[0] + 1) * h], &p.support_terms[j[1] * h..(j[1] + 1) * h]);
+    let [act0, act1] = acts;
+    let (act0, act1) = (&mut act0[..h], &mut act1[..h]);
+    assert!(live.len() >= h + 8 && a_i.len() >= h, "buffers too short");
+    if let Some([d0, d1]) = &derivs {
+        assert!(d0.len() >= h && d1.len() >= h, "derivative buffers too short");
+    }
+    let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+    let mut count = 0;
+    for v in 0..h / 8 {
+        // SAFETY: lanes 8v..8v + 8 lie within the h-long slices; live has room for count + 8.
+        unsafe {
+            let a = _mm256_loadu_ps(a_i.as_ptr().add(8 * v));
+            let x0 = _mm256_max_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b0.as_ptr().add(8 * v))), zero);
+            let x1 = _mm256_max_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b1.as_ptr().add(8 * v))), zero);
+            _mm256_storeu_ps(act0.as_mut_ptr().add(8 * v), x0);
+            _mm256_storeu_ps(act1.as_mut_ptr().add(8 * v), x1);
+            if let Some([d0, d1]) = &mut derivs {
+                _mm256_storeu_ps(d0.as_mut_ptr().add(8 * v), _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(x0, zero), one));
+                _mm256_storeu_ps(d1.as_mut_ptr().add(8 * v), _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(x1, zero), one));
+            }
+            // Both are >= 0 (or NaN): their bitwise or is non-zero where either is.
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(_mm256_or_ps(x0, x1), zero)) as usize;
+            let perm = _mm256_loadu_si256(LEFT_PACK[mask].as_ptr() as *const __m256i);
+            _mm256_storeu_si256(live.as_mut_ptr().add(count) as *mut __m256i, _mm256_add_epi32(_mm256_set1_epi32(8 * v as i32), perm));
+            count += mask.count_ones() as usize;
+        }
+    }
+    for t in 8 * (h / 8)..h {
+        act0[t] = (a_i[t] - b0[t]).max(0.0);
+        act1[t] = (a_i[t] - b1[t]).max(0.0);
+        if let Some([d0, d1]) = &mut derivs {
+            d0[t] = if act0[t] > 0.0 { 1.0 } else { 0.0 };
+            d1[t] = if act1[t] > 0.0 { 1.0 } else { 0.0 };
+        }
+        live[count] = t as u32;
+        count += (act0[t] != 0.0 || act1[t] != 0.0) as usize;
+    }
+    count
+}
+
+/// The kernel rows `b1 + act_e W1` of the two slots with activations `acts` (each `[h]`), over
+/// the units in `live`: one load of each `W1` row for both.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn kernel_rows_paired<const N: usize>(p: &EdgeProblem, acts: [&[f32]; 2], live: &[u32]) -> [[__m256; N]; 2] {
+    let o = 8 * N;
+    assert!(acts[0].len() >= p.h && acts[1].len() >= p.h, "activation buffers too short");
+    let bias = unsafe { load::<N>(p.b1.as_ptr()) };
+    let mut g = [bias, bias];
+    let (w1, act0, act1) = (p.w1.as_ptr(), acts[0].as_ptr(), acts[1].as_ptr());
+    for &t in live {
+        let t = t as usize;
+        // SAFETY: live indices are < h, the row count of W1 and the length of each slot's acts.
+        unsafe {
+            let (a0, a1) = (_mm256_broadcast_ss(&*act0.add(t)), _mm256_broadcast_ss(&*act1.add(t)));
+            let row = w1.add(t * o);
+            for l in 0..N {
+                let w = _mm256_loadu_ps(row.add(8 * l));
+                g[0][l] = _mm256_fmadd_ps(a0, w, g[0][l]);
+                g[1][l] = _mm256_fmadd_ps(a1, w, g[1][l]);
+            }
+        }
+    }
+    g
+}
+
 /// Backward over rows `first..first + d_query.len() / h`, accumulating the scattered
 /// gradients; returns false (doing nothing) when `o != 8 * N`.
 ///
@@ -335,40 +476,45 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
         let i = first + r;
         let go = unsafe { load::<N>(grad_out.as_ptr().add(i * o)) };
         let a_i = &p.query_terms[i * h..(i + 1) * h];
+        // ReLU slots go two at a time through the kernel's second layer (as in
+        // `forward_paired`); a live slot waits here for its partner.
+        let paired = M > 0 && N <= 4 && p.activation == EdgeActivation::Relu;
+        let mut waiting: Option<usize> = None;
         for s in 0..k {
             let ahead = [p.support_terms.as_ptr(), p.projected.as_ptr(), d_support.as_ptr(), d_projected.as_ptr()];
             unsafe { prefetch_slot(p, i * k + s, &ahead, &[h, o, h, o]) };
-            let act = &mut acts[s * h..(s + 1) * h];
-            let deriv = &mut derivs[s * h..(s + 1) * h];
-            let dg_row = &mut dgs[s * o..(s + 1) * o];
             let w = p.weight(i, s);
             if w == 0.0 {
-                act.fill(0.0);
-                deriv.fill(0.0);
-                dg_row.fill(0.0);
+                acts[s * h..(s + 1) * h].fill(0.0);
+                derivs[s * h..(s + 1) * h].fill(0.0);
+                dgs[s * o..(s + 1) * o].fill(0.0);
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
+            if paired {
+                let Some(s0) = waiting.take() else {
+                    waiting = Some(s);
+                    continue;
+                };
+                let j0 = p.indices[i * k + s0] as usize;
+                let ((acts_lo, acts_hi), (derivs_lo, derivs_hi)) = (acts.split_at_mut(s * h), derivs.split_at_mut(s * h));
+                let (act0, act1) = (&mut acts_lo[s0 * h..(s0 + 1) * h], &mut acts_hi[..h]);
+                let slot_derivs = [&mut derivs_lo[s0 * h..(s0 + 1) * h], &mut derivs_hi[..h]];
+                let count = unsafe { pair_activations(p, a_i, [j0, j], [act0, act1], Some(slot_derivs), &mut live) };
+                let [g0, g1] =
+                    unsafe { kernel_rows_paired::<N>(p, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], &live[..count]) };
+                let w0 = p.weight(i, s0);
+                unsafe { slot_output_gradients::<N>(p, j0, w0, &g0, &go, d_projected, &mut dgs[s0 * o..(s0 + 1) * o], &mut d_b1_acc) };
+                unsafe { slot_output_gradients::<N>(p, j, w, &g1, &go, d_projected, &mut dgs[s * o..(s + 1) * o], &mut d_b1_acc) };
+                continue;
+            }
+            let (act, deriv) = (&mut acts[s * h..(s + 1) * h], &mut derivs[s * h..(s + 1) * h]);
             let b_j = &p.support_terms[j * h..(j + 1) * h];
             let count = unsafe { activations(p, a_i, b_j, act, Some(deriv), &mut live) };
             let live = &live[..count];
             let g = unsafe { kernel_row::<N>(p, act, live) };
-            // dP_j += w go ⊙ g;  dg = w go ⊙ P_j.
-            let wv = unsafe { _mm256_set1_ps(w) };
-            let d_p_j = unsafe { d_projected.as_mut_ptr().add(j * o) };
-            let mut d_p = unsafe { load::<N>(d_p_j) };
-            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
-            let mut dg = [unsafe { _mm256_setzero_ps() }; N];
-            for l in 0..N {
-                unsafe {
-                    let wg = _mm256_mul_ps(wv, go[l]);
-                    d_p[l] = _mm256_fmadd_ps(wg, g[l], d_p[l]);
-                    dg[l] = _mm256_mul_ps(wg, p_j[l]);
-                    d_b1_acc[l] = _mm256_add_ps(d_b1_acc[l], dg[l]);
-                }
-            }
-            unsafe { store(d_p_j, &d_p) };
-            unsafe { store(dg_row.as_mut_ptr(), &dg) };
+            let dg_row = &mut dgs[s * o..(s + 1) * o];
+            let dg = unsafe { slot_output_gradients::<N>(p, j, w, &g, &go, d_projected, dg_row, &mut d_b1_acc) };
             if M == 0 {
                 // d pre-activation = (W1 dg)[t] * act'(t), needed only where act' != 0 (for
                 // ReLU, exactly the live units; tanh's units are all live).
@@ -385,6 +531,15 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
                     d_b_j[t] -= d;
                 }
             }
+        }
+        if let Some(s) = waiting {
+            // The row's last live slot, without a partner (only when paired, so M > 0).
+            let j = p.indices[i * k + s] as usize;
+            let (act, deriv) = (&mut acts[s * h..(s + 1) * h], &mut derivs[s * h..(s + 1) * h]);
+            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], act, Some(deriv), &mut live) };
+            let g = unsafe { kernel_row::<N>(p, act, &live[..count]) };
+            let dg_row = &mut dgs[s * o..(s + 1) * o];
+            unsafe { slot_output_gradients::<N>(p, j, p.weight(i, s), &g, &go, d_projected, dg_row, &mut d_b1_acc) };
         }
         if M > 0 {
             unsafe { pre_activation_gradients::<M, E>(p, i, &w1t, &dgs, &derivs, d_a_i, d_support) };
@@ -417,6 +572,45 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
         }
     }
     unsafe { add_row(d_b1.as_mut_ptr(), &d_b1_acc) };
+}
+
+/// One slot's share of the output gradient `go` through its kernel row `g` and weight `w`:
+/// `dP_j += w go ⊙ g` (into `d_projected`), `dg = w go ⊙ P_j` (into `dg_row`, and summed into
+/// `d_b1`). Returns `dg`.
+///
+/// # Safety
+/// AVX2 and FMA must be enabled in the caller; `j < n`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn slot_output_gradients<const N: usize>(
+    p: &EdgeProblem,
+    j: usize,
+    w: f32,
+    g: &[__m256; N],
+    go: &[__m256; N],
+    d_projected: &mut [f32],
+    dg_row: &mut [f32],
+    d_b1: &mut [__m256; N],
+) -> [__m256; N] {
+    let o = 8 * N;
+    assert!(d_projected.len() >= (j + 1) * o && dg_row.len() >= o, "gradient rows out of bounds");
+    // SAFETY (the intrinsics and pointers): as the caller's; the rows were checked above.
+    unsafe {
+        let wv = _mm256_set1_ps(w);
+        let d_p_j = d_projected.as_mut_ptr().add(j * o);
+        let mut d_p = load::<N>(d_p_j);
+        let p_j = load::<N>(p.projected.as_ptr().add(j * o));
+        let mut dg = [_mm256_setzero_ps(); N];
+        for l in 0..N {
+            let wg = _mm256_mul_ps(wv, go[l]);
+            d_p[l] = _mm256_fmadd_ps(wg, g[l], d_p[l]);
+            dg[l] = _mm256_mul_ps(wg, p_j[l]);
+            d_b1[l] = _mm256_add_ps(d_b1[l], dg[l]);
+        }
+        store(d_p_j, &d_p);
+        store(dg_row.as_mut_ptr(), &dg);
+        dg
+    }
 }
 
 /// The gradients of output row `i`'s pre-activations, `(W1 dg_s) ⊙ act'_s` for every slot `s`,
