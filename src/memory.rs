@@ -1,5 +1,5 @@
-//! The process's own peak memory, for reports and the tests that check memory does not grow
-//! with the dataset.
+//! The process's own memory: its peak, for reports and the tests that check memory does not
+//! grow with the dataset, and how the allocator keeps freed memory.
 
 /// Peak resident set size of this process in bytes (Linux `VmHWM`), `None` where the kernel
 /// does not report it.
@@ -8,6 +8,28 @@ pub fn peak_resident_bytes() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kilobytes: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
     Some(kilobytes * 1024)
+}
+
+/// Asks glibc's allocator to keep freed memory for reuse instead of handing it back to the
+/// kernel: blocks up to 32 MiB come from the heap rather than from their own mappings, and up to
+/// 1 GiB of free heap is kept. Every tensor op allocates its output; handed back, each new
+/// output's pages fault in again on first touch, which on the 2-core VM of BENCHMARKS.md cost
+/// about as much as the layer's products themselves (a 16,384 x 32 layer's forward pass, 23-25 ms,
+/// took 14 ms with these settings). The process's peak is unchanged; between peaks it keeps up to
+/// that much more resident. The binaries call this first; a no-op off glibc, or when
+/// `PCCN_MALLOC_DEFAULTS` is set (to compare).
+pub fn retain_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("PCCN_MALLOC_DEFAULTS").is_none() {
+        /// The largest mmap threshold glibc accepts on 64-bit targets (its DEFAULT_MMAP_THRESHOLD_MAX).
+        const MMAP_THRESHOLD: libc::c_int = 32 << 20;
+        const TRIM_THRESHOLD: libc::c_int = 1 << 30;
+        // SAFETY: mallopt only changes allocator parameters; called before other threads start.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -29,12 +29,20 @@ pub enum Phase {
     FusedBackwardKernel,
     /// The fused convolution's results written back into backend tensors.
     FusedUpload,
+    /// The host product of many rows with a small matrix (`nn::fused::rows_matmul`).
+    RowsMatmul,
 }
 
 impl Phase {
     /// Every phase, in the order reports list them.
-    pub const ALL: [Phase; 5] =
-        [Phase::FusedInputsToHost, Phase::FusedIndicesToHost, Phase::FusedForwardKernel, Phase::FusedBackwardKernel, Phase::FusedUpload];
+    pub const ALL: [Phase; 6] = [
+        Phase::FusedInputsToHost,
+        Phase::FusedIndicesToHost,
+        Phase::FusedForwardKernel,
+        Phase::FusedBackwardKernel,
+        Phase::FusedUpload,
+        Phase::RowsMatmul,
+    ];
 
     /// The phase's name in reports (snake case).
     pub fn name(self) -> &'static str {
@@ -44,6 +52,7 @@ impl Phase {
             Phase::FusedForwardKernel => "fused_forward_kernel",
             Phase::FusedBackwardKernel => "fused_backward_kernel",
             Phase::FusedUpload => "fused_upload",
+            Phase::RowsMatmul => "rows_matmul",
         }
     }
 

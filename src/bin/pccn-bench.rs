@@ -284,6 +284,7 @@ fn empty_sequences(line: &serde_json::Value) -> Option<String> {
 }
 
 fn main() -> ExitCode {
+    pccn::memory::retain_freed_memory();
     match run(Cli::parse()) {
         Ok(line) => {
             println!("{line}");

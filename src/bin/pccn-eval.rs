@@ -130,6 +130,7 @@ fn experiment_file(name: &Path) -> anyhow::Result<PathBuf> {
 }
 
 fn main() -> ExitCode {
+    pccn::memory::retain_freed_memory();
     if std::env::args_os().len() <= 1 {
         eprintln!("{}\n\n{EXAMPLES}\n\nEvery option: pccn-eval --help", Cli::command().render_usage());
         return ExitCode::from(2);

@@ -26,6 +26,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
+    pccn::memory::retain_freed_memory();
     let cli = Cli::parse();
     match pccn::export::export_checkpoint(&cli.checkpoint, &cli.output) {
         Ok(summary) => {

@@ -125,6 +125,7 @@ fn print_report(report: &PredictReport) {
 }
 
 fn main() -> ExitCode {
+    pccn::memory::retain_freed_memory();
     if std::env::args_os().len() <= 1 {
         eprintln!("{}\n\n{EXAMPLES}\n\nEvery option: pccn-predict --help", Cli::command().render_usage());
         return ExitCode::from(2);

@@ -250,7 +250,7 @@ pub(super) fn dims2<T: TensorMetadata>(t: &T, what: &str) -> [usize; 2] {
     shape.dims::<2>()
 }
 
-fn read_floats<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
+pub(super) fn read_floats<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
     let data = try_read_sync(B::float_into_data(t)).expect("CPU backends read synchronously").expect("reading a CPU tensor cannot fail");
     data.convert::<f32>().into_vec::<f32>().expect("converted to f32")
 }

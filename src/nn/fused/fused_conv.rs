@@ -4,6 +4,7 @@ use burn::backend::{Dispatch, DispatchDevice};
 use burn::tensor::{Device, Int, Tensor};
 
 use super::extension::FusedConvBackend;
+use super::rows_matmul::rows_matmul;
 use crate::nn::{ContinuousConv, KernelActivation, NeighborTensors, add_row_bias};
 
 /// Whether the fused kernel runs on `device`: Flex and NdArray (the host kernel) and the CubeCL
@@ -89,13 +90,13 @@ impl ContinuousConv {
         let weight = self.weight.as_ref().expect("fuses_on checked the separable form");
 
         let w0 = first.weight.val();
-        let query_terms = queries.matmul(w0.clone());
+        let query_terms = rows_matmul(queries, w0.clone());
         let query_terms = match &first.bias {
             Some(b0) => add_row_bias(query_terms, b0.val()),
             None => query_terms,
         };
-        let support_terms = support.matmul(w0);
-        let projected = features.matmul(weight.weight.val());
+        let support_terms = rows_matmul(support, w0);
+        let projected = rows_matmul(features, weight.weight.val());
         let b1 = match &second.bias {
             Some(b1) => b1.val(),
             None => Tensor::zeros([o], &device),

@@ -16,7 +16,9 @@ mod edge_kernel;
 mod edge_simd;
 mod extension;
 mod fused_conv;
+mod rows_matmul;
 
 pub use edge_kernel::{EdgeActivation, EdgeGradients, EdgeProblem, edge_backward, edge_forward};
 pub use extension::{FusedConvBackend, FusedConvGradients};
 pub use fused_conv::{fused_edge_conv, fused_supported};
+pub use rows_matmul::{RowsMatmulBackend, rows_matmul};

@@ -1,0 +1,175 @@
+//! `x W` for many rows against a small matrix (`[n, d] x [d, o]`, `d` and `o` a few dozen at
+//! most): the three per-layer products of the fused convolution (`y W0`, `x W0`, `f W`). Flex
+//! hands a matmul to the gemm crate, which takes about 2 ms for 16,384 x 32 outputs whatever
+//! `d` is (3, 8 or 32: measured here, 2-core AMD EPYC); rows in parallel blocks against a `W`
+//! held in cache take a fraction of that. Other backends use their own matmul (the trait's
+//! default body), lazily recorded under Fusion; the Autodiff backward is written here.
+
+#![allow(deprecated)] // NdArray is deprecated in burn 0.22 but still supported here.
+
+use std::borrow::Cow;
+
+use burn::backend::autodiff::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::ops::FloatTensorOps;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Backend, DType, Dispatch, Flex, NdArray, TensorMetadata, backend_extension};
+use burn::tensor::{Tensor, TensorData};
+use burn_cubecl::CubeBackend;
+use rayon::prelude::*;
+
+use super::extension::read_floats;
+use crate::profile::{Phase, timed};
+
+/// Rows per rayon task.
+const ROWS_PER_TASK: usize = 512;
+
+/// `x W` with many rows and a small `W`.
+#[backend_extension(Flex, NdArray, Cube, Fusion, Autodiff)]
+pub trait RowsMatmulBackend: Backend {
+    /// `x W`.
+    ///
+    /// # Shapes
+    /// - x: `[n, d]`, w: `[d, o]`
+    /// - output: `[n, o]`
+    #[fusion(default)]
+    fn rows_matmul(x: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::float_matmul(x, w)
+    }
+}
+
+impl RowsMatmulBackend for NdArray {}
+impl RowsMatmulBackend for CubeBackend {}
+
+impl RowsMatmulBackend for Flex {
+    fn rows_matmul(x: FlexTensor, w: FlexTensor) -> FlexTensor {
+        let ([n, d], [d2, o]) = (x.shape().dims::<2>(), w.shape().dims::<2>());
+        assert_eq!(d, d2, "rows_matmul: x is [{n}, {d}] but w is [{d2}, {o}]");
+        if x.dtype() != DType::F32 || w.dtype() != DType::F32 {
+            return Flex::float_matmul(x, w);
+        }
+        let Some(xs) = x.as_slice::<f32>() else {
+            // A strided view of many rows: burn's matmul reads it in place.
+            return Flex::float_matmul(x, w);
+        };
+        // The small matrix is copied when it is a view (a transpose, in the backward pass).
+        let ws: Cow<[f32]> = match w.as_slice::<f32>() {
+            Some(ws) => Cow::Borrowed(ws),
+            None => Cow::Owned(read_floats::<Flex>(w.clone())),
+        };
+        let device = x.device();
+        timed(Phase::RowsMatmul, || Flex::float_from_data(TensorData::new(rows_times(xs, &ws, n, d, o), [n, o]), &device))
+    }
+}
+
+/// `x W` on the host, `x` `[n, d]` and `w` `[d, o]` row-major.
+fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; n * o];
+    if o == 0 || d == 0 {
+        return out;
+    }
+    out.par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, rows)| {
+        let first = task * ROWS_PER_TASK;
+        for (r, out_row) in rows.chunks_exact_mut(o).enumerate() {
+            let x_row = &x[(first + r) * d..(first + r + 1) * d];
+            for (t, &a) in x_row.iter().enumerate() {
+                for (acc, &b) in out_row.iter_mut().zip(&w[t * o..(t + 1) * o]) {
+                    *acc += a * b;
+                }
+            }
+        }
+    });
+    out
+}
+
+/// `x W` for a tensor of many rows and a small matrix, through [`RowsMatmulBackend`] on the
+/// devices whose backends implement it (every backend pccn runs on); the same values as
+/// `x.matmul(w)`, differentiable in both.
+///
+/// # Shapes
+/// - x: `[n, d]`, w: `[d, o]`
+/// - output: `[n, o]`
+pub fn rows_matmul(x: Tensor<2>, w: Tensor<2>) -> Tensor<2> {
+    Tensor::from_dispatch(<Dispatch as RowsMatmulBackend>::rows_matmul(x.into_dispatch(), w.into_dispatch()))
+}
+
+/// Backward of [`RowsMatmulBackend::rows_matmul`]: `dx = g W^T` (through the op again) and
+/// `dW = x^T g`.
+#[derive(Debug)]
+struct RowsMatmulBackward;
+
+impl<B: Backend + RowsMatmulBackend> Backward<B, 2> for RowsMatmulBackward {
+    type State = (FloatTensor<B>, FloatTensor<B>);
+
+    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let grad = grads.consume::<B>(&ops.node);
+        let (x, w) = ops.state;
+        let [x_node, w_node] = ops.parents;
+        if let Some(node) = w_node {
+            grads.register::<B>(node.id, B::float_matmul(B::float_transpose(x), grad.clone()));
+        }
+        if let Some(node) = x_node {
+            grads.register::<B>(node.id, B::rows_matmul(grad, B::float_transpose(w)));
+        }
+    }
+}
+
+impl<B: Backend + RowsMatmulBackend, C: CheckpointStrategy> RowsMatmulBackend for Autodiff<B, C> {
+    fn rows_matmul(x: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self> {
+        match RowsMatmulBackward.prepare::<C>([x.node(), w.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let state = (x.primitive().clone(), w.primitive().clone());
+                prep.finish(state, B::rows_matmul(x.into_primitive(), w.into_primitive()))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::rows_matmul(x.into_primitive(), w.into_primitive())),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::DeviceChoice;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn host_product_matches_matmul_in_values_and_gradients() {
+        for choice in [DeviceChoice::FLEX, DeviceChoice::NDARRAY] {
+            let device = choice.autodiff_device();
+            for (n, d, o) in [(1000, 3, 32), (37, 32, 32), (5, 1, 7), (600, 32, 3)] {
+                let x = Tensor::<2>::random([n, d], Distribution::Normal(0.0, 1.0), &device).require_grad();
+                let w = Tensor::<2>::random([d, o], Distribution::Normal(0.0, 1.0), &device).require_grad();
+                let weights = Tensor::<2>::random([n, o], Distribution::Normal(0.0, 1.0), &device);
+                let fast = rows_matmul(x.clone(), w.clone());
+                let slow = x.clone().matmul(w.clone());
+                let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
+                    let (a, b) = (a.into_data().to_vec::<f32>().unwrap(), b.into_data().to_vec::<f32>().unwrap());
+                    for (u, v) in a.iter().zip(&b) {
+                        assert!((u - v).abs() <= 1e-4 * (1.0 + v.abs()), "{what} ({n}, {d}, {o}, {choice}): {u} vs {v}");
+                    }
+                };
+                close(fast.clone(), slow.clone(), "product");
+                let g_fast = (fast * weights.clone()).sum().backward();
+                let g_slow = (slow * weights).sum().backward();
+                close(x.grad(&g_fast).unwrap(), x.grad(&g_slow).unwrap(), "dx");
+                close(w.grad(&g_fast).unwrap(), w.grad(&g_slow).unwrap(), "dw");
+            }
+        }
+    }
+
+    #[test]
+    fn a_transposed_view_is_multiplied_too() {
+        let device = DeviceChoice::FLEX.device();
+        let x = Tensor::<2>::random([4, 6], Distribution::Default, &device);
+        let w = Tensor::<2>::random([3, 4], Distribution::Default, &device);
+        let fast = rows_matmul(x.clone().transpose(), w.clone().transpose()).into_data().to_vec::<f32>().unwrap();
+        let slow = x.transpose().matmul(w.transpose()).into_data().to_vec::<f32>().unwrap();
+        for (u, v) in fast.iter().zip(&slow) {
+            assert!((u - v).abs() <= 1e-5, "{u} vs {v}");
+        }
+    }
+}
