@@ -148,8 +148,13 @@ fn compare_on(
     }
 }
 
+/// The fused layer against the reference on one backend. ReLU cases are pinned
+/// ([`pin_hidden_units`]): the fused path computes `A_i - B_j` where the reference computes
+/// `(y_i - x_j) W0 + b0`, so a pre-activation within a rounding error of 0 may take either side
+/// of the kink (it did once flex's products changed summation order); which units die per slot
+/// is checked against a direct evaluation by the kernel's own unit tests.
 fn compare(device_choice: DeviceChoice, activation: KernelActivation, window: NeighborWindow, normalize: bool) {
-    compare_on(device_choice, device_choice, activation, window, normalize, false);
+    compare_on(device_choice, device_choice, activation, window, normalize, activation == KernelActivation::Relu);
 }
 
 fn wgpu_tested() -> bool {

@@ -523,6 +523,7 @@ mod tests {
         let cases = [
             (32, 32, EdgeActivation::Relu),
             (32, 32, EdgeActivation::Tanh),
+            (32, 16, EdgeActivation::Relu),
             (16, 8, EdgeActivation::Relu),
             (8, 16, EdgeActivation::Tanh),
             (64, 64, EdgeActivation::Relu),
