@@ -11,15 +11,15 @@ pub fn peak_resident_bytes() -> Option<u64> {
 }
 
 /// Asks glibc's allocator to keep freed memory for reuse instead of handing it back to the
-/// kernel: blocks up to 32 MiB come from the heap rather than from their own mappings, up to
-/// 1 GiB of free heap is kept, and every thread allocates from one arena (so that what one
-/// thread frees another can reuse). Every tensor op allocates its output; handed back, each new
+/// kernel: blocks up to 32 MiB come from the heap rather than from their own mappings, and up to
+/// 1 GiB of free heap is kept. Every tensor op allocates its output; handed back, each new
 /// output's pages fault in again on first touch, which on the 2-core VM of BENCHMARKS.md cost
 /// about as much as the layer's products themselves (a 16,384 x 32 layer's forward pass took
-/// 22-36 ms with glibc's defaults, 12-24 ms with these settings); with one arena the training
-/// step's peak fell too (140 MB against 151 MB with the defaults, 164-171 MB with one arena per
-/// thread). The binaries call this first; a no-op off glibc, or when `PCCN_MALLOC_DEFAULTS` is
-/// set (to compare).
+/// 22-36 ms with glibc's defaults, 12-24 ms with these settings). The training step's peak rises
+/// (164-172 MB against 145-150 MB); one arena for all threads lowered it to 140 MB but made the
+/// peak of `tests/dataset_scale.rs` grow with the number of scans (55 -> 64 MB), so threads keep
+/// their arenas. The binaries call this first; a no-op off glibc, or when
+/// `PCCN_MALLOC_DEFAULTS` is set (to compare).
 pub fn retain_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     if std::env::var_os("PCCN_MALLOC_DEFAULTS").is_none() {
@@ -30,7 +30,6 @@ pub fn retain_freed_memory() {
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD);
             libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD);
-            libc::mallopt(libc::M_ARENA_MAX, 1);
         }
     }
 }
