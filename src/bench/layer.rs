@@ -50,6 +50,13 @@ pub(crate) fn synthetic_cloud(points: usize, channels: usize, seed: u64) -> (Vec
     (coords, features)
 }
 
+/// A cloud's `[n, 3]` positions and `[n, c]` features, both rows sorted into the positions'
+/// Morton order (so that the rows of one point's neighbours lie close in memory).
+pub(crate) fn morton_ordered(coords: Vec<f32>, features: Vec<f32>, c: usize) -> (Vec<f32>, Vec<f32>) {
+    let order = spatial_order(&coords, 3);
+    (permute_rows(&coords, 3, &order), permute_rows(&features, c, &order))
+}
+
 /// The reference's layer: separable, one hidden kernel layer, no normalisation, no output bias.
 pub(crate) fn reference_layer(opts: &LayerBench, device: &burn::tensor::Device) -> ContinuousConv {
     ContinuousConvConfig::new(opts.channels, opts.channels)
@@ -64,12 +71,7 @@ pub fn run_layer_bench(opts: &LayerBench) -> Result<serde_json::Value> {
     let (n, c) = (opts.points, opts.channels);
     let (coords, features) = synthetic_cloud(n, c, opts.seed);
     let t = Instant::now();
-    let (coords, features) = if opts.reorder {
-        let order = spatial_order(&coords, 3);
-        (permute_rows(&coords, 3, &order), permute_rows(&features, c, &order))
-    } else {
-        (coords, features)
-    };
+    let (coords, features) = if opts.reorder { morton_ordered(coords, features, c) } else { (coords, features) };
     let cloud = CloudBatch::single(coords.clone(), 3);
     let neighborhood = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = t.elapsed().as_secs_f64() * 1e3;

@@ -9,11 +9,11 @@ use serde_json::json;
 
 use super::bench_net::BenchNet;
 use super::conv_path::ConvPath;
-use super::layer::synthetic_cloud;
+use super::layer::{morton_ordered, synthetic_cloud};
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2};
 use crate::device::DeviceChoice;
 use crate::error::Result;
-use crate::geometry::{CloudBatch, NeighborWindow, permute_rows, search_neighbors, spatial_order};
+use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
 use crate::nn::NeighborTensors;
 use crate::rng::SplitMix64;
 use crate::train::cross_entropy;
@@ -52,12 +52,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
     let (n, c) = (opts.points, opts.channels);
     let (coords, features) = synthetic_cloud(n, c, opts.seed);
     let t = Instant::now();
-    let (coords, features) = if opts.reorder {
-        let order = spatial_order(&coords, 3);
-        (permute_rows(&coords, 3, &order), permute_rows(&features, c, &order))
-    } else {
-        (coords, features)
-    };
+    let (coords, features) = if opts.reorder { morton_ordered(coords, features, c) } else { (coords, features) };
     let cloud = CloudBatch::single(coords.clone(), 3);
     let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: opts.neighbors })?;
     let knn_ms = elapsed_ms(t);

@@ -242,17 +242,39 @@ pub(super) unsafe fn forward<const N: usize>(p: &EdgeProblem, first: usize, out:
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
-            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
-            let g = unsafe { kernel_row::<N>(p, &act, &live[..count]) };
-            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
-            let wv = _mm256_set1_ps(w);
-            for l in 0..N {
-                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g[l]), p_j[l], acc[l]);
-            }
+            unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) };
         }
         unsafe { store(out_row.as_mut_ptr(), &acc) };
     }
     true
+}
+
+/// One slot's term of the forward sum, `acc += w * (act(A_i - B_j) W1 + b1) ⊙ P_j`, with
+/// `act` `[h]` and `live` (room for `h + 8`) as scratch.
+///
+/// # Safety
+/// AVX2 and FMA must be enabled in the caller; `j < n`.
+#[inline(always)]
+unsafe fn add_slot<const N: usize>(
+    p: &EdgeProblem,
+    a_i: &[f32],
+    j: usize,
+    w: f32,
+    act: &mut [f32],
+    live: &mut [u32],
+    acc: &mut [__m256; N],
+) {
+    let (h, o) = (p.h, 8 * N);
+    // SAFETY: as the caller's; the support row j is checked by the slice below.
+    unsafe {
+        let count = activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], act, None, live);
+        let g = kernel_row::<N>(p, act, &live[..count]);
+        let p_j = load::<N>(p.projected[j * o..(j + 1) * o].as_ptr());
+        let wv = _mm256_set1_ps(w);
+        for l in 0..N {
+            acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g[l]), p_j[l], acc[l]);
+        }
+    }
 }
 
 /// Forward over rows `first..` for ReLU kernels, two live slots of a row at a time: each
@@ -299,13 +321,7 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
             }
         }
         if let Some((j, w)) = waiting {
-            let count = unsafe { activations(p, a_i, &p.support_terms[j * h..(j + 1) * h], &mut act, None, &mut live) };
-            let g = unsafe { kernel_row::<N>(p, &act, &live[..count]) };
-            let p_j = unsafe { load::<N>(p.projected.as_ptr().add(j * o)) };
-            let wv = _mm256_set1_ps(w);
-            for l in 0..N {
-                acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g[l]), p_j[l], acc[l]);
-            }
+            unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) };
         }
         unsafe { store(out_row.as_mut_ptr(), &acc) };
     }
