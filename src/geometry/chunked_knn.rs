@@ -1,12 +1,13 @@
 //! K nearest neighbours for many queries at once: queries in Morton order are taken in small,
 //! compact chunks; one tree query per chunk bounds every member's k-th distance and fetches
 //! every support point that could be among its neighbours; each member then picks its `k`
-//! from that short candidate list with a vectorisable distance loop. Exact: it returns what the
-//! per-query search returns (the `k` smallest by `(squared distance, index)`).
+//! from that short candidate list with a vectorised distance loop (`candidate_keys`). Exact: it
+//! returns what the per-query search returns (the `k` smallest by `(squared distance, index)`).
 
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
+use super::candidate_keys::keep_within;
 use super::neighborhood::squared_distance;
 use super::spatial_order::spatial_order;
 
@@ -97,10 +98,8 @@ struct Scratch {
     candidates: Vec<u32>,
     /// Candidate coordinates, axis-major `[D][c]`.
     coords: Vec<f32>,
-    distances: Vec<f32>,
     picked: Vec<(f32, u32)>,
-    /// `(squared distance bits << 32) | global index`: for non-negative distances the integer
-    /// order is the `(distance, index)` order, and one integer compares faster than a pair.
+    /// One member's kept candidates as `candidate_keys::distance_key`s (`c + 8` entries).
     keys: Vec<u64>,
 }
 
@@ -184,43 +183,32 @@ fn pick_group<const D: usize>(
     for axis in 0..D {
         s.coords.extend(s.candidates.iter().map(|&p| points[p as usize][axis]));
     }
-    s.distances.resize(c, 0.0);
-    for (&q, &bound) in chunk.iter().zip(bounds) {
-        if bound.is_nan() {
+    s.keys.clear();
+    s.keys.resize(c + 8, 0);
+    let mut have_previous = false;
+    for (&q, &centre_bound) in chunk.iter().zip(bounds) {
+        if centre_bound.is_nan() {
             continue; // another group's member
         }
+        let mut bound = centre_bound;
         let qp = &queries[q as usize];
-        // The same sum, axis by axis in order, as `squared_distance`.
-        let d = &mut s.distances[..c];
-        for (axis, &qa) in qp.iter().enumerate() {
-            let xs = &s.coords[axis * c..(axis + 1) * c];
-            if axis == 0 {
-                for (di, &x) in d.iter_mut().zip(xs) {
-                    *di = (qa - x) * (qa - x);
-                }
-            } else {
-                for (di, &x) in d.iter_mut().zip(xs) {
-                    *di += (qa - x) * (qa - x);
-                }
-            }
+        // The previous member's k neighbours bound this member's k-th distance too, often more
+        // tightly than the centre's (members follow each other in Morton order); fewer keys
+        // pass the filter and the sort below is shorter.
+        if have_previous {
+            let previous_bound =
+                s.keys[..k].iter().map(|&key| squared_distance(qp, &points[(key as u32 - base) as usize])).fold(0.0f32, f32::max);
+            bound = bound.min(previous_bound);
         }
-        s.keys.clear();
-        s.keys.extend(
-            d.iter()
-                .zip(&s.candidates)
-                .filter(|(dist, _)| **dist <= bound)
-                .map(|(&dist, &p)| ((dist.to_bits() as u64) << 32) | (p + base) as u64),
-        );
-        // At least the k seed points pass: each lies within the member's bound, hence in the ball.
-        debug_assert!(s.keys.len() >= k);
-        if s.keys.len() > k {
-            s.keys.select_nth_unstable(k - 1);
-            s.keys.truncate(k);
-        }
-        s.keys.sort_unstable();
+        have_previous = true;
+        let kept = keep_within(&s.coords, &s.candidates, base, qp, bound, &mut s.keys);
+        // At least k pass: the k seed points lie within the centre bound and the previous
+        // member's k neighbours within the previous bound, and all of them are candidates.
+        debug_assert!(kept >= k);
+        s.keys[..kept].sort_unstable();
         // SAFETY: q < queries.len() and this chunk owns row q.
         let (row_indices, row_valid) = unsafe { rows.row(q as usize) };
-        for ((index, valid), &key) in row_indices.iter_mut().zip(row_valid.iter_mut()).zip(&s.keys) {
+        for ((index, valid), &key) in row_indices.iter_mut().zip(row_valid.iter_mut()).zip(&s.keys[..k]) {
             *index = key as u32;
             *valid = true;
         }

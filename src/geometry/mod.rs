@@ -1,6 +1,7 @@
 //! Point sets and neighbour search.
 
 mod brute_force;
+mod candidate_keys;
 mod chunked_knn;
 mod cloud_batch;
 mod neighbor_error;
