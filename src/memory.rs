@@ -18,7 +18,7 @@ pub fn peak_resident_bytes() -> Option<u64> {
 /// first touch, which on the 2-core VM of BENCHMARKS.md cost about as much as the layer's
 /// products themselves (a 16,384 x 32 layer's forward pass took 22-36 ms with glibc's defaults,
 /// 12-24 ms with these settings). Freed blocks stay in the arena of the thread that freed them,
-/// so with many arenas the kept memory adds up: the training step peaked at 163-169 MB with
+/// so with many arenas the kept memory adds up: the training step peaked at 163-164 MB with
 /// glibc's arena count, 148-157 MB with one per core (145-150 MB with no kept memory), and one
 /// arena for every thread (140 MB) made the peak of `tests/dataset_scale.rs` grow with the
 /// number of scans (55 -> 64 MB); that test peaked at 89-91 MB with glibc's count and at
