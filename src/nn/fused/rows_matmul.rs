@@ -74,16 +74,66 @@ fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
     }
     out.par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, rows)| {
         let first = task * ROWS_PER_TASK;
-        for (r, out_row) in rows.chunks_exact_mut(o).enumerate() {
-            let x_row = &x[(first + r) * d..(first + r + 1) * d];
-            for (t, &a) in x_row.iter().enumerate() {
-                for (acc, &b) in out_row.iter_mut().zip(&w[t * o..(t + 1) * o]) {
-                    *acc += a * b;
+        let x_rows = &x[first * d..(first + rows.len() / o) * d];
+        #[cfg(target_arch = "x86_64")]
+        if super::edge_simd::available() {
+            // SAFETY: AVX2 and FMA are present; `rows_block_avx2` checks the shapes it reads.
+            let done = unsafe {
+                match o {
+                    8 => rows_block_avx2::<1>(x_rows, w, d, rows),
+                    16 => rows_block_avx2::<2>(x_rows, w, d, rows),
+                    24 => rows_block_avx2::<3>(x_rows, w, d, rows),
+                    32 => rows_block_avx2::<4>(x_rows, w, d, rows),
+                    _ => false,
                 }
+            };
+            if done {
+                return;
             }
         }
+        rows_block(x_rows, w, d, o, rows);
     });
     out
+}
+
+/// One block of rows, `out += x W` (`x` `[r, d]`, `out` `[r, o]`): the definition, left to
+/// LLVM's vectoriser.
+fn rows_block(x: &[f32], w: &[f32], d: usize, o: usize, out: &mut [f32]) {
+    for (x_row, out_row) in x.chunks_exact(d).zip(out.chunks_exact_mut(o)) {
+        for (t, &a) in x_row.iter().enumerate() {
+            for (acc, &b) in out_row.iter_mut().zip(&w[t * o..(t + 1) * o]) {
+                *acc += a * b;
+            }
+        }
+    }
+}
+
+/// [`rows_block`] for `o = 8 N` (it writes `x W`; the block starts zeroed): a row's `o` sums stay in `N` registers over the `d` terms
+/// (the plain loop loads and stores them once per term), one fused multiply-add per term and
+/// register. Returns `false` (nothing written) for other widths.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &mut [f32]) -> bool {
+    use std::arch::x86_64::*;
+    let o = 8 * N;
+    if out.len() % o != 0 || x.len() != out.len() / o * d || w.len() < d * o {
+        return false;
+    }
+    for (x_row, out_row) in x.chunks_exact(d).zip(out.chunks_exact_mut(o)) {
+        let mut acc = [_mm256_setzero_ps(); N];
+        for (t, &a) in x_row.iter().enumerate() {
+            let a = _mm256_set1_ps(a);
+            for (l, sum) in acc.iter_mut().enumerate() {
+                // SAFETY: t < d and l < N, so 8 floats from (t o + 8 l) lie within w's d o.
+                *sum = _mm256_fmadd_ps(a, unsafe { _mm256_loadu_ps(w.as_ptr().add(t * o + 8 * l)) }, *sum);
+            }
+        }
+        for (l, sum) in acc.iter().enumerate() {
+            // SAFETY: 8 l + 8 <= o, the row's length.
+            unsafe { _mm256_storeu_ps(out_row.as_mut_ptr().add(8 * l), *sum) };
+        }
+    }
+    true
 }
 
 /// `x W` for a tensor of many rows and a small matrix, through [`RowsMatmulBackend`] on the
@@ -140,7 +190,7 @@ mod tests {
     fn host_product_matches_matmul_in_values_and_gradients() {
         for choice in [DeviceChoice::FLEX, DeviceChoice::NDARRAY] {
             let device = choice.autodiff_device();
-            for (n, d, o) in [(1000, 3, 32), (37, 32, 32), (5, 1, 7), (600, 32, 3)] {
+            for (n, d, o) in [(1000, 3, 32), (37, 32, 32), (5, 1, 7), (600, 32, 3), (700, 8, 16), (513, 5, 24)] {
                 let x = Tensor::<2>::random([n, d], Distribution::Normal(0.0, 1.0), &device).require_grad();
                 let w = Tensor::<2>::random([d, o], Distribution::Normal(0.0, 1.0), &device).require_grad();
                 let weights = Tensor::<2>::random([n, o], Distribution::Normal(0.0, 1.0), &device);
@@ -157,6 +207,27 @@ mod tests {
                 let g_slow = (slow * weights).sum().backward();
                 close(x.grad(&g_fast).unwrap(), x.grad(&g_slow).unwrap(), "dx");
                 close(w.grad(&g_fast).unwrap(), w.grad(&g_slow).unwrap(), "dw");
+            }
+        }
+    }
+
+    #[test]
+    fn host_rows_equal_the_product_at_every_width() {
+        let mut rng = crate::rng::SplitMix64::new(17);
+        // 1,025 rows: two full blocks of 512 and one row; widths with and without a vector path.
+        for (d, o) in [(3, 8), (32, 16), (7, 24), (32, 32), (1, 32), (4, 40), (2, 5)] {
+            let n = 1025;
+            let (x, w) = (rng.normal_vec(n * d), rng.normal_vec(d * o));
+            let out = rows_times(&x, &w, n, d, o);
+            for r in 0..n {
+                for c in 0..o {
+                    let exact: f64 = (0..d).map(|t| x[r * d + t] as f64 * w[t * o + c] as f64).sum();
+                    let got = out[r * o + c] as f64;
+                    assert!(
+                        (got - exact).abs() <= 1e-5 * (1.0 + exact.abs()),
+                        "(d, o) = ({d}, {o}), row {r}, column {c}: {got} vs {exact}"
+                    );
+                }
             }
         }
     }
