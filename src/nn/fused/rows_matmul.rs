@@ -116,7 +116,7 @@ fn rows_block(x: &[f32], w: &[f32], d: usize, o: usize, out: &mut [f32]) {
 unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &mut [f32]) -> bool {
     use std::arch::x86_64::*;
     let o = 8 * N;
-    if out.len() % o != 0 || x.len() != out.len() / o * d || w.len() < d * o {
+    if !out.len().is_multiple_of(o) || x.len() != out.len() / o * d || w.len() < d * o {
         return false;
     }
     for (x_row, out_row) in x.chunks_exact(d).zip(out.chunks_exact_mut(o)) {
