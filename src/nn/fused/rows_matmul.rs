@@ -68,11 +68,18 @@ impl RowsMatmulBackend for Flex {
 
 /// `x W` on the host, `x` `[n, d]` and `w` `[d, o]` row-major.
 fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
-    let mut out = vec![0.0f32; n * o];
     if o == 0 || d == 0 {
-        return out;
+        return vec![0.0f32; n * o];
     }
-    out.par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, rows)| {
+    // Each task zeroes its own block just before filling it (in cache, on its own core) rather
+    // than one thread zeroing the whole output first.
+    let mut out = Vec::with_capacity(n * o);
+    out.spare_capacity_mut()[..n * o].par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, block)| {
+        for value in block.iter_mut() {
+            value.write(0.0);
+        }
+        // SAFETY: every element of the block was just written.
+        let rows = unsafe { &mut *(block as *mut [std::mem::MaybeUninit<f32>] as *mut [f32]) };
         let first = task * ROWS_PER_TASK;
         let x_rows = &x[first * d..(first + rows.len() / o) * d];
         #[cfg(target_arch = "x86_64")]
@@ -93,6 +100,8 @@ fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
         }
         rows_block(x_rows, w, d, o, rows);
     });
+    // SAFETY: the blocks cover all n o elements, and every block was written above.
+    unsafe { out.set_len(n * o) };
     out
 }
 
