@@ -202,8 +202,13 @@ impl HostTensors for NdArray {
 /// Panics naming the first index outside `0..n` (checked in parallel: a lidar frame's table
 /// has millions of entries, checked once per layer).
 fn check_indices(values: &[i32], n: usize) {
-    let bad = values.par_chunks(1 << 16).find_map_any(|chunk| chunk.iter().find(|&&x| x < 0 || x as usize >= n).copied());
-    if let Some(x) = bad {
+    // A negative index reads as a large unsigned one; counting (not finding) lets the loop
+    // vectorise, and the first bad index is looked up only when there is one.
+    // (Every i32 is below n = 2^31 or more: the limit stops there, where negatives start.)
+    let limit = n.min(1 << 31) as u32;
+    let outside = values.par_chunks(1 << 16).map(|chunk| chunk.iter().filter(|&&x| x as u32 >= limit).count()).sum::<usize>();
+    if outside > 0 {
+        let x = values.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
         panic!("neighbour index {x} is outside the {n} support points");
     }
 }
@@ -452,5 +457,33 @@ impl<B: Backend + FusedConvBackend, C: CheckpointStrategy> FusedConvBackend for 
             w1: Self::from_inner(g.w1),
             b1: Self::from_inner(g.b1),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_indices;
+
+    #[test]
+    fn indices_inside_the_support_pass() {
+        let values: Vec<i32> = (0..200_000).map(|x| x % 1000).collect();
+        check_indices(&values, 1000);
+        check_indices(&[], 0);
+    }
+
+    #[test]
+    #[should_panic(expected = "neighbour index 1000 is outside the 1000 support points")]
+    fn an_index_past_the_end_is_named() {
+        let mut values: Vec<i32> = (0..200_000).map(|x| x % 1000).collect();
+        values[150_001] = 1000;
+        check_indices(&values, 1000);
+    }
+
+    #[test]
+    #[should_panic(expected = "neighbour index -3 is outside the 1000 support points")]
+    fn a_negative_index_is_named() {
+        let mut values: Vec<i32> = (0..200_000).map(|x| x % 1000).collect();
+        values[70_000] = -3;
+        check_indices(&values, 1000);
     }
 }
