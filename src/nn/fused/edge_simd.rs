@@ -279,30 +279,27 @@ unsafe fn add_slot<const N: usize>(
 
 /// Forward over rows `first..` for ReLU kernels, two live slots of a row at a time: each
 /// loaded `W1` row is multiplied into both slots' kernel rows, and the hidden units dead in
-/// both slots are skipped. A row's activations and live units (as bit masks) are computed for
-/// all its slots first, so the pairs' loops depend on no count written just before them.
-/// Returns false (doing nothing) unless `o = 8 * N` with `N <= 4` (two kernel rows, a `W1` row
-/// and two broadcasts fit the 16 vector registers), `h <= 64` and ReLU.
+/// both slots are skipped. Returns false (doing nothing) unless `o = 8 * N` with `N <= 4` (two
+/// kernel rows, a `W1` row and two broadcasts fit the 16 vector registers) and ReLU.
 ///
 /// # Safety
 /// As [`forward`].
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
     let o = 8 * N;
-    if p.o != o || N > 4 || p.h > 64 || p.activation != EdgeActivation::Relu {
+    if p.o != o || N > 4 || p.activation != EdgeActivation::Relu {
         return false;
     }
     let (h, k) = (p.h, p.k);
-    // One row's live slots: activations `[slot][h]`, live units, (support point, weight).
-    let mut acts = vec![0.0f32; k * h];
-    let mut masks = vec![0u64; k];
-    let mut slots: Vec<(usize, f32)> = Vec::with_capacity(k);
-    // For a last slot without a partner.
-    let (mut act, mut live) = (vec![0.0f32; h], vec![0u32; h + 8]);
+    let mut act = vec![0.0f32; h];
+    let (mut act0, mut act1) = (vec![0.0f32; h], vec![0.0f32; h]);
+    let mut live = vec![0u32; h + 8];
     for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
         let i = first + r;
+        let mut acc = [_mm256_setzero_ps(); N];
         let a_i = &p.query_terms[i * h..(i + 1) * h];
-        slots.clear();
+        // A live slot waiting for a partner: (support point, weight).
+        let mut waiting: Option<(usize, f32)> = None;
         for s in 0..k {
             prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
             let w = p.weight(i, s);
@@ -310,71 +307,25 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
                 continue;
             }
             let j = p.indices[i * k + s] as usize;
-            let e = slots.len();
-            masks[e] = unsafe { relu_with_mask(a_i, &p.support_terms[j * h..(j + 1) * h], &mut acts[e * h..(e + 1) * h]) };
-            slots.push((j, w));
-        }
-        let mut acc = [_mm256_setzero_ps(); N];
-        for pair in 0..slots.len() / 2 {
-            let (e0, e1) = (2 * pair, 2 * pair + 1);
-            let ((j0, w0), (j1, w1)) = (slots[e0], slots[e1]);
-            let (act0, act1) = (&acts[e0 * h..(e0 + 1) * h], &acts[e1 * h..(e1 + 1) * h]);
-            let [g0, g1] = unsafe { kernel_rows_paired::<N>(p, [act0, act1], SetBits(masks[e0] | masks[e1])) };
-            let (p0, p1) = unsafe { (load::<N>(p.projected.as_ptr().add(j0 * o)), load::<N>(p.projected.as_ptr().add(j1 * o))) };
-            let (wv0, wv1) = (_mm256_set1_ps(w0), _mm256_set1_ps(w1));
+            let Some((j0, w0)) = waiting.take() else {
+                waiting = Some((j, w));
+                continue;
+            };
+            let count = unsafe { pair_activations(p, a_i, [j0, j], [&mut act0, &mut act1], None, &mut live) };
+            let [g0, g1] = unsafe { kernel_rows_paired::<N>(p, [&act0, &act1], &live[..count]) };
+            let (p0, p1) = unsafe { (load::<N>(p.projected.as_ptr().add(j0 * o)), load::<N>(p.projected.as_ptr().add(j * o))) };
+            let (wv0, wv1) = (_mm256_set1_ps(w0), _mm256_set1_ps(w));
             for l in 0..N {
                 acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv0, g0[l]), p0[l], acc[l]);
                 acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv1, g1[l]), p1[l], acc[l]);
             }
         }
-        if slots.len() % 2 == 1 {
-            let (j, w) = slots[slots.len() - 1];
+        if let Some((j, w)) = waiting {
             unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) };
         }
         unsafe { store(out_row.as_mut_ptr(), &acc) };
     }
     true
-}
-
-/// `act = max(a_i - b_j, 0)` (each `[h]`, `h <= 64`), returning the live units as bits
-/// (bit `t` set where `act[t]` is not zero).
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn relu_with_mask(a_i: &[f32], b_j: &[f32], act: &mut [f32]) -> u64 {
-    let h = act.len();
-    assert!(h <= 64 && a_i.len() >= h && b_j.len() >= h, "relu_with_mask: rows of mismatched sizes");
-    let zero = _mm256_setzero_ps();
-    let mut mask = 0u64;
-    for v in 0..h / 8 {
-        // SAFETY: lanes 8v..8v + 8 lie within the h-long slices.
-        unsafe {
-            let x = _mm256_max_ps(_mm256_sub_ps(_mm256_loadu_ps(a_i.as_ptr().add(8 * v)), _mm256_loadu_ps(b_j.as_ptr().add(8 * v))), zero);
-            _mm256_storeu_ps(act.as_mut_ptr().add(8 * v), x);
-            mask |= (_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(x, zero)) as u64) << (8 * v);
-        }
-    }
-    for t in 8 * (h / 8)..h {
-        act[t] = (a_i[t] - b_j[t]).max(0.0);
-        mask |= ((act[t] != 0.0) as u64) << t;
-    }
-    mask
-}
-
-/// The positions of a mask's set bits, lowest first.
-struct SetBits(u64);
-
-impl Iterator for SetBits {
-    type Item = usize;
-
-    #[inline]
-    fn next(&mut self) -> Option<usize> {
-        if self.0 == 0 {
-            return None;
-        }
-        let bit = self.0.trailing_zeros() as usize;
-        self.0 &= self.0 - 1;
-        Some(bit)
-    }
 }
 
 /// ReLU activations of two slots of row `a_i` with support points `j = [j0, j1]` into `acts`
@@ -436,17 +387,14 @@ unsafe fn pair_activations(
 /// the units in `live`: one load of each `W1` row for both.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn kernel_rows_paired<const N: usize>(
-    p: &EdgeProblem,
-    acts: [&[f32]; 2],
-    live: impl IntoIterator<Item = usize>,
-) -> [[__m256; N]; 2] {
+unsafe fn kernel_rows_paired<const N: usize>(p: &EdgeProblem, acts: [&[f32]; 2], live: &[u32]) -> [[__m256; N]; 2] {
     let o = 8 * N;
     assert!(acts[0].len() >= p.h && acts[1].len() >= p.h, "activation buffers too short");
     let bias = unsafe { load::<N>(p.b1.as_ptr()) };
     let mut g = [bias, bias];
     let (w1, act0, act1) = (p.w1.as_ptr(), acts[0].as_ptr(), acts[1].as_ptr());
-    for t in live {
+    for &t in live {
+        let t = t as usize;
         // SAFETY: live indices are < h, the row count of W1 and the length of each slot's acts.
         unsafe {
             let (a0, a1) = (_mm256_broadcast_ss(&*act0.add(t)), _mm256_broadcast_ss(&*act1.add(t)));
@@ -569,13 +517,8 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
                 let (act0, act1) = (&mut acts_lo[s0 * h..(s0 + 1) * h], &mut acts_hi[..h]);
                 let slot_derivs = [&mut derivs_lo[s0 * h..(s0 + 1) * h], &mut derivs_hi[..h]];
                 let count = unsafe { pair_activations(p, a_i, [j0, j], [act0, act1], Some(slot_derivs), &mut live) };
-                let [g0, g1] = unsafe {
-                    kernel_rows_paired::<N>(
-                        p,
-                        [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]],
-                        live[..count].iter().map(|&t| t as usize),
-                    )
-                };
+                let [g0, g1] =
+                    unsafe { kernel_rows_paired::<N>(p, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], &live[..count]) };
                 let w0 = p.weight(i, s0);
                 unsafe { slot_output_gradients::<N>(p, j0, w0, &g0, &go, d_projected, &mut dgs[s0 * o..(s0 + 1) * o], &mut d_b1_acc) };
                 unsafe { slot_output_gradients::<N>(p, j, w, &g1, &go, d_projected, &mut dgs[s * o..(s + 1) * o], &mut d_b1_acc) };
