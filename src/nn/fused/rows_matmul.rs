@@ -117,9 +117,10 @@ fn rows_block(x: &[f32], w: &[f32], d: usize, o: usize, out: &mut [f32]) {
     }
 }
 
-/// [`rows_block`] for `o = 8 N` (it writes `x W`; the block starts zeroed): a row's `o` sums stay in `N` registers over the `d` terms
-/// (the plain loop loads and stores them once per term), one fused multiply-add per term and
-/// register. Returns `false` (nothing written) for other widths.
+/// [`rows_block`] for `o = 8 N`, writing `x W` (the block starts zeroed): a row's `o` sums stay
+/// in `N` registers over the `d` terms (the plain loop loads and stores them once per term),
+/// one fused multiply-add per term and register. Returns `false` (nothing written) when the
+/// slices do not have these shapes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &mut [f32]) -> bool {
