@@ -37,6 +37,7 @@ pub mod eval;
 pub mod export;
 pub mod geometry;
 pub mod io;
+mod left_pack;
 pub mod memory;
 pub mod metrics;
 pub mod models;

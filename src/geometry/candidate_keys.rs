@@ -51,31 +51,12 @@ fn keep_within_scalar<const D: usize>(coords: &[f32], candidates: &[u32], base: 
     kept
 }
 
-/// For each 8-bit mask, the lanes whose bit is set, in order, then zeros.
-const fn left_pack_table() -> [[u32; 8]; 256] {
-    let mut table = [[0u32; 8]; 256];
-    let mut mask = 0;
-    while mask < 256 {
-        let (mut next, mut lane) = (0, 0);
-        while lane < 8 {
-            if mask & (1 << lane) != 0 {
-                table[mask][next] = lane as u32;
-                next += 1;
-            }
-            lane += 1;
-        }
-        mask += 1;
-    }
-    table
-}
-
-static LEFT_PACK: [[u32; 8]; 256] = left_pack_table();
-
 /// Eight candidates per step: distances, one compare, the kept lanes' distances and indices
 /// permuted to the front and interleaved into keys (the scalar loop finishes the last `c % 8`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn keep_within_avx2(coords: &[f32], candidates: &[u32], base: u32, q: [f32; 3], bound: f32, keys: &mut [u64]) -> usize {
+    use crate::left_pack::LEFT_PACK;
     use std::arch::x86_64::*;
     let c = candidates.len();
     let (xs, ys, zs) = (&coords[..c], &coords[c..2 * c], &coords[2 * c..]);

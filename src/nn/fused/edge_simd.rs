@@ -10,6 +10,7 @@
 use std::arch::x86_64::*;
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem, activate};
+use crate::left_pack::LEFT_PACK;
 
 /// Whether this CPU can run the functions here.
 pub(super) fn available() -> bool {
@@ -83,24 +84,6 @@ unsafe fn hsum(v: __m256) -> f32 {
     let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 0b01));
     _mm_cvtss_f32(s)
 }
-
-/// For every 8-bit mask, the lane indices of its set bits, packed to the front.
-static LEFT_PACK: [[u32; 8]; 256] = {
-    let mut table = [[0u32; 8]; 256];
-    let mut mask = 0;
-    while mask < 256 {
-        let (mut lane, mut count) = (0, 0);
-        while lane < 8 {
-            if mask & (1 << lane) != 0 {
-                table[mask][count] = lane as u32;
-                count += 1;
-            }
-            lane += 1;
-        }
-        mask += 1;
-    }
-    table
-};
 
 /// Activations of one slot into `act` `[h]`; the indices of the non-zero ones into `live`
 /// (which has room for `h + 8`), returning their count. With `deriv`, also the activation's
