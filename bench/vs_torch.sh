@@ -14,6 +14,10 @@ FRAME=${FRAME:-$(dirname "$0")/../../shared/data/semantic_kitti/sequences/00/vel
 ROUNDS=${ROUNDS:-2}
 DEVICES=${DEVICES:-flex ndarray}
 CASES=${CASES:-knn layer train infer}
+# The layer and training-step clouds are drawn in random order; pccn sorts them into Morton order
+# first (--reorder: pccn's training data path orders every drawn example the same way), and the
+# baseline runs twice, on the cloud as drawn (the reference) and sorted the same way (like for like).
+MORTON=$(dirname "$0")/torch_morton.py
 
 tag() { # case round impl -> prefix every JSON line with metadata
     local load; load=$(cut -d' ' -f1 /proc/loadavg)
@@ -44,15 +48,17 @@ for r in $(seq 1 "$ROUNDS"); do
         scipy_knn | tag knn "$r" scipy ;;
       layer)
         for d in $DEVICES; do
-          "$PCCN" layer --points 16384 --neighbors 32 --channels 32 --reps 5 --device "$d" | tag layer "$r" "pccn-$d"
+          "$PCCN" layer --points 16384 --neighbors 32 --channels 32 --reps 5 --reorder --device "$d" | tag layer "$r" "pccn-$d"
         done
-        "$PCCN" layer --points 16384 --neighbors 32 --channels 32 --reps 5 --path reference | tag layer "$r" pccn-flex-reference
-        "$PY" "$BASE" layer --points 16384 --neighbors 32 --channels 32 --reps 5 | tag layer "$r" torch ;;
+        "$PCCN" layer --points 16384 --neighbors 32 --channels 32 --reps 5 --reorder --path reference | tag layer "$r" pccn-flex-reference
+        "$PY" "$BASE" layer --points 16384 --neighbors 32 --channels 32 --reps 5 | tag layer "$r" torch
+        "$PY" "$MORTON" layer --points 16384 --neighbors 32 --channels 32 --reps 5 | tag layer "$r" torch-morton ;;
       train)
         for d in $DEVICES; do
-          "$PCCN" train-step --points 16384 --neighbors 32 --layers 8 --reps 3 --device "$d" | tag train "$r" "pccn-$d"
+          "$PCCN" train-step --points 16384 --neighbors 32 --layers 8 --reps 3 --reorder --device "$d" | tag train "$r" "pccn-$d"
         done
-        "$PY" "$BASE" train --points 16384 --neighbors 32 --layers 8 --reps 3 | tag train "$r" torch ;;
+        "$PY" "$BASE" train --points 16384 --neighbors 32 --layers 8 --reps 3 | tag train "$r" torch
+        "$PY" "$MORTON" train --points 16384 --neighbors 32 --layers 8 --reps 3 | tag train "$r" torch-morton ;;
       infer)
         for d in $DEVICES; do
           "$PCCN" infer --frame "$FRAME" --neighbors 50 --layers 8 --channels 32 --reps 2 --device "$d" | tag infer "$r" "pccn-$d"

@@ -70,7 +70,8 @@ enum Command {
         /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
         #[arg(long, value_name = "DIR")]
         dump: Option<PathBuf>,
-        /// Sort the cloud into Morton order before the search (timed with it).
+        /// Sort the cloud into Morton order before the search (timed with it), as the training
+        /// data path orders every drawn example.
         #[arg(long)]
         reorder: bool,
     },
@@ -161,7 +162,8 @@ enum Command {
         /// Where to run.
         #[arg(long, default_value_t = DeviceChoice::FLEX)]
         device: DeviceChoice,
-        /// Sort the cloud into Morton order before the search (timed with it).
+        /// Sort the cloud into Morton order before the search (timed with it), as the training
+        /// data path orders every drawn example.
         #[arg(long)]
         reorder: bool,
     },

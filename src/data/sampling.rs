@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::segmentation_batch::SegmentationCloud;
 use super::splits::sample_indices;
-use crate::geometry::{CloudBatch, NeighborError, NeighborWindow, SupportIndex};
+use crate::geometry::{CloudBatch, NeighborError, NeighborWindow, SupportIndex, spatial_order};
 use crate::rng::SplitMix64;
 
 /// The `sampling` section of an experiment. The default trains and evaluates on every point.
@@ -67,7 +67,8 @@ impl SamplingSpec {
     }
 }
 
-/// One training example of a cloud.
+/// One training example of a cloud. The points of a drawn example (all but `All`, which keeps
+/// the cloud as it is) come in the Morton order of their positions.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub enum ExampleSpec {
@@ -127,9 +128,8 @@ pub fn draw_example(cloud: &SegmentationCloud, spec: &ExampleSpec, seed: u64) ->
     match *spec {
         ExampleSpec::All => cloud.clone(),
         ExampleSpec::Random { points } => {
-            let mut picked = sample_indices(n, points, seed);
-            picked.sort_unstable();
-            select_points(cloud, &picked)
+            let picked = sample_indices(n, points, seed);
+            select_points(cloud, &in_spatial_order(&cloud.positions, picked))
         }
         ExampleSpec::Column { size, points } => {
             let mut rng = SplitMix64::new(seed);
@@ -141,16 +141,26 @@ pub fn draw_example(cloud: &SegmentationCloud, spec: &ExampleSpec, seed: u64) ->
                     (p[0] - centre[0]).abs() <= half && (p[1] - centre[1]).abs() <= half
                 })
                 .collect();
-            let mut picked: Vec<usize> = sample_indices(inside.len(), points, rng.next_u64()).into_iter().map(|i| inside[i]).collect();
-            picked.sort_unstable();
-            select_points(cloud, &picked)
+            let picked: Vec<usize> = sample_indices(inside.len(), points, rng.next_u64()).into_iter().map(|i| inside[i]).collect();
+            select_points(cloud, &in_spatial_order(&cloud.positions, picked))
         }
         ExampleSpec::Nearest { points } => {
             let mut rng = SplitMix64::new(seed);
             let centre = rng.below(n.max(1));
-            select_points(cloud, &nearest_points(&cloud.positions, centre, points))
+            select_points(cloud, &in_spatial_order(&cloud.positions, nearest_points(&cloud.positions, centre, points)))
         }
     }
+}
+
+/// The rows `picked` of `positions` (`[n, 3]`) reordered by the Morton order of their points
+/// ([`spatial_order`]), so that an example's neighbouring points are also neighbouring rows:
+/// the fused convolution then reads a point's neighbour rows from a few cache lines instead of
+/// from all over the example (the training step on a 16,384-point example, see BENCHMARKS.md).
+/// The order of the points in an example changes nothing else: every layer is a function of
+/// each point's neighbourhood, the losses and metrics sums over points.
+fn in_spatial_order(positions: &[f32], picked: Vec<usize>) -> Vec<usize> {
+    let coords: Vec<f32> = picked.iter().flat_map(|&i| positions[i * 3..i * 3 + 3].iter().copied()).collect();
+    spatial_order(&coords, 3).into_iter().map(|row| picked[row as usize]).collect()
 }
 
 /// The rows `picked` of `cloud` (in that order), with the same feature layout.
@@ -314,6 +324,25 @@ mod tests {
         }
         assert_eq!(draw_example(&cloud, &ExampleSpec::Random { points: 100 }, 1).len(), 100);
         assert_eq!(draw_example(&cloud, &ExampleSpec::All, 1), cloud);
+    }
+
+    #[test]
+    fn drawn_points_come_in_spatial_order() {
+        // The line's points in a scrambled row order: an example must not keep it.
+        let line = line_cloud(1000);
+        let scrambled: Vec<usize> = (0..1000).map(|i| i * 367 % 1000).collect();
+        let cloud = select_points(&line, &scrambled);
+        for spec in
+            [ExampleSpec::Random { points: 200 }, ExampleSpec::Nearest { points: 200 }, ExampleSpec::Column { size: 500.0, points: 200 }]
+        {
+            let example = draw_example(&cloud, &spec, 5);
+            let order = spatial_order(&example.positions, 3);
+            assert!(order.iter().enumerate().all(|(row, &old)| row == old as usize), "{spec:?}: rows not in Morton order");
+            let mut labels = example.labels.clone();
+            labels.sort_unstable();
+            labels.dedup();
+            assert_eq!(labels.len(), example.len(), "{spec:?}: a point drawn twice");
+        }
     }
 
     #[test]
