@@ -449,6 +449,9 @@ mod tests {
             (16, 48, EdgeActivation::Relu),
             (8, 16, EdgeActivation::Relu),
             (16, 12, EdgeActivation::Relu),
+            // A full mask word of hidden units (bit 63 set), and more than one word (slot by slot).
+            (32, 64, EdgeActivation::Relu),
+            (8, 72, EdgeActivation::Relu),
         ];
         for &(o, h, act) in &cases {
             let (m, n, k) = (70, 50, 5);
@@ -527,6 +530,7 @@ mod tests {
             (16, 8, EdgeActivation::Relu),
             (8, 16, EdgeActivation::Tanh),
             (64, 64, EdgeActivation::Relu),
+            (32, 64, EdgeActivation::Relu),
             (32, 9, EdgeActivation::Relu),
         ];
         for &(o, h, act) in &cases {

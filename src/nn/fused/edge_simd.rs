@@ -262,15 +262,16 @@ unsafe fn add_slot<const N: usize>(
 
 /// Forward over rows `first..` for ReLU kernels, two live slots of a row at a time: each
 /// loaded `W1` row is multiplied into both slots' kernel rows, and the hidden units dead in
-/// both slots are skipped. Returns false (doing nothing) unless `o = 8 * N` with `N <= 4` (two
-/// kernel rows, a `W1` row and two broadcasts fit the 16 vector registers) and ReLU.
+/// both slots are skipped (a bit mask of the units live in either, walked bit by bit). Returns
+/// false (doing nothing) unless `o = 8 * N` with `N <= 4` (two kernel rows, a `W1` row and two
+/// broadcasts fit the 16 vector registers), `h <= 64` (one mask word) and ReLU.
 ///
 /// # Safety
 /// As [`forward`].
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
     let o = 8 * N;
-    if p.o != o || N > 4 || p.activation != EdgeActivation::Relu {
+    if p.o != o || N > 4 || p.h > 64 || p.activation != EdgeActivation::Relu {
         return false;
     }
     let (h, k) = (p.h, p.k);
@@ -294,8 +295,8 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
                 waiting = Some((j, w));
                 continue;
             };
-            let count = unsafe { pair_activations(p, a_i, [j0, j], [&mut act0, &mut act1], None, &mut live) };
-            let [g0, g1] = unsafe { kernel_rows_paired::<N>(p, [&act0, &act1], &live[..count]) };
+            let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [&mut act0, &mut act1], None) };
+            let [g0, g1] = unsafe { kernel_rows_masked::<N>(p, [&act0, &act1], live_units) };
             let (p0, p1) = unsafe { (load::<N>(p.projected.as_ptr().add(j0 * o)), load::<N>(p.projected.as_ptr().add(j * o))) };
             let (wv0, wv1) = (_mm256_set1_ps(w0), _mm256_set1_ps(w));
             for l in 0..N {
@@ -312,30 +313,31 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
 }
 
 /// ReLU activations of two slots of row `a_i` with support points `j = [j0, j1]` into `acts`
-/// (each `[h]`), and with `derivs` their derivatives (1 where positive, else 0); the indices of
-/// the units live in either slot into `live` (room for `h + 8`), returning their count.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn pair_activations(
+/// (each `[h]`, `h <= 64`), and with `derivs` their derivatives (1 where positive, else 0);
+/// returns the bit mask of the units live in either (bit `t`: unit `t`).
+///
+/// # Safety
+/// AVX2 must be enabled in the caller (it is inlined there).
+#[inline(always)]
+unsafe fn pair_activation_mask(
     p: &EdgeProblem,
     a_i: &[f32],
     j: [usize; 2],
     acts: [&mut [f32]; 2],
     mut derivs: Option<[&mut [f32]; 2]>,
-    live: &mut [u32],
-) -> usize {
+) -> u64 {
     let h = p.h;
+    assert!(h <= 64 && a_i.len() >= h, "one mask word holds at most 64 units");
     let (b0, b1) = (&p.support_terms[j[0] * h..(j[0] + 1) * h], &p.support_terms[j[1] * h..(j[1] + 1) * h]);
     let [act0, act1] = acts;
     let (act0, act1) = (&mut act0[..h], &mut act1[..h]);
-    assert!(live.len() >= h + 8 && a_i.len() >= h, "buffers too short");
     if let Some([d0, d1]) = &derivs {
         assert!(d0.len() >= h && d1.len() >= h, "derivative buffers too short");
     }
-    let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
-    let mut count = 0;
+    // SAFETY (the intrinsics): as the caller's; lanes 8v..8v + 8 lie within the h-long slices.
+    let (zero, one) = unsafe { (_mm256_setzero_ps(), _mm256_set1_ps(1.0)) };
+    let mut mask = 0u64;
     for v in 0..h / 8 {
-        // SAFETY: lanes 8v..8v + 8 lie within the h-long slices; live has room for count + 8.
         unsafe {
             let a = _mm256_loadu_ps(a_i.as_ptr().add(8 * v));
             let x0 = _mm256_max_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b0.as_ptr().add(8 * v))), zero);
@@ -347,10 +349,8 @@ unsafe fn pair_activations(
                 _mm256_storeu_ps(d1.as_mut_ptr().add(8 * v), _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(x1, zero), one));
             }
             // Both are >= 0 (or NaN): their bitwise or is non-zero where either is.
-            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(_mm256_or_ps(x0, x1), zero)) as usize;
-            let perm = _mm256_loadu_si256(LEFT_PACK[mask].as_ptr() as *const __m256i);
-            _mm256_storeu_si256(live.as_mut_ptr().add(count) as *mut __m256i, _mm256_add_epi32(_mm256_set1_epi32(8 * v as i32), perm));
-            count += mask.count_ones() as usize;
+            let live = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(_mm256_or_ps(x0, x1), zero)) as u64;
+            mask |= live << (8 * v);
         }
     }
     for t in 8 * (h / 8)..h {
@@ -360,25 +360,29 @@ unsafe fn pair_activations(
             d0[t] = if act0[t] > 0.0 { 1.0 } else { 0.0 };
             d1[t] = if act1[t] > 0.0 { 1.0 } else { 0.0 };
         }
-        live[count] = t as u32;
-        count += (act0[t] != 0.0 || act1[t] != 0.0) as usize;
+        mask |= ((act0[t] != 0.0 || act1[t] != 0.0) as u64) << t;
     }
-    count
+    mask
 }
 
 /// The kernel rows `b1 + act_e W1` of the two slots with activations `acts` (each `[h]`), over
-/// the units in `live`: one load of each `W1` row for both.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn kernel_rows_paired<const N: usize>(p: &EdgeProblem, acts: [&[f32]; 2], live: &[u32]) -> [[__m256; N]; 2] {
+/// the units whose bits are set in `live_units`: one load of each `W1` row for both.
+///
+/// # Safety
+/// AVX2 and FMA must be enabled in the caller (it is inlined there); bits only below `h`.
+#[inline(always)]
+unsafe fn kernel_rows_masked<const N: usize>(p: &EdgeProblem, acts: [&[f32]; 2], live_units: u64) -> [[__m256; N]; 2] {
     let o = 8 * N;
-    assert!(acts[0].len() >= p.h && acts[1].len() >= p.h, "activation buffers too short");
+    assert!(acts[0].len() >= p.h && acts[1].len() >= p.h && p.h <= 64, "activation buffers too short");
+    debug_assert!(p.h == 64 || live_units >> p.h == 0);
     let bias = unsafe { load::<N>(p.b1.as_ptr()) };
     let mut g = [bias, bias];
     let (w1, act0, act1) = (p.w1.as_ptr(), acts[0].as_ptr(), acts[1].as_ptr());
-    for &t in live {
-        let t = t as usize;
-        // SAFETY: live indices are < h, the row count of W1 and the length of each slot's acts.
+    let mut rest = live_units;
+    while rest != 0 {
+        let t = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        // SAFETY: t < h, the row count of W1 and the length of each slot's acts.
         unsafe {
             let (a0, a1) = (_mm256_broadcast_ss(&*act0.add(t)), _mm256_broadcast_ss(&*act1.add(t)));
             let row = w1.add(t * o);
@@ -499,9 +503,8 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
                 let ((acts_lo, acts_hi), (derivs_lo, derivs_hi)) = (acts.split_at_mut(s * h), derivs.split_at_mut(s * h));
                 let (act0, act1) = (&mut acts_lo[s0 * h..(s0 + 1) * h], &mut acts_hi[..h]);
                 let slot_derivs = [&mut derivs_lo[s0 * h..(s0 + 1) * h], &mut derivs_hi[..h]];
-                let count = unsafe { pair_activations(p, a_i, [j0, j], [act0, act1], Some(slot_derivs), &mut live) };
-                let [g0, g1] =
-                    unsafe { kernel_rows_paired::<N>(p, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], &live[..count]) };
+                let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [act0, act1], Some(slot_derivs)) };
+                let [g0, g1] = unsafe { kernel_rows_masked::<N>(p, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], live_units) };
                 let w0 = p.weight(i, s0);
                 unsafe { slot_output_gradients::<N>(p, j0, w0, &g0, &go, d_projected, &mut dgs[s0 * o..(s0 + 1) * o], &mut d_b1_acc) };
                 unsafe { slot_output_gradients::<N>(p, j, w, &g1, &go, d_projected, &mut dgs[s * o..(s + 1) * o], &mut d_b1_acc) };
