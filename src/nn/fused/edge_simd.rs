@@ -1,10 +1,12 @@
 //! AVX2 + FMA versions of the edge kernel's loops, for output widths `o = 8 * N` (N = 1, 2, 4,
-//! 8): a row of `o` values lives in `N` vector registers. Hidden activations are compacted to
-//! their non-zero entries first (half of them under ReLU), so no FLOP is spent on a zero and no
-//! branch depends on the data. The ReLU forward pass takes a row's live slots two at a time
-//! (`forward_paired`): each `W1` row is loaded once for both slots, over the units live in
-//! either; one slot at a time the kernel was bound by those loads (1.5x slower on a Morton-ordered
-//! cloud, o = h = 32, K = 32).
+//! 8): a row of `o` values lives in `N` vector registers. Only the non-zero hidden activations
+//! (half of them under ReLU) reach the `W1` loop, so no FLOP is spent on a zero. The ReLU passes
+//! take a row's live slots two at a time (`forward_paired`, the backward's first pass): each `W1`
+//! row is loaded once for both slots, over the units live in either, found by walking a bit mask
+//! (`pair_activation_mask`); one slot at a time the kernel was bound by those loads (1.5x slower
+//! on a Morton-ordered cloud, o = h = 32, K = 32), and a packed index list in place of the mask
+//! (a permutation-table load per 8 units) made inference's forward kernel about 1.2x slower.
+//! A single slot (the last of a row, or `h > 64`) still packs its live units into a list.
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
