@@ -3,6 +3,7 @@
 
 use super::datasets::TaskData;
 use super::flow_source::{FlowEntry, SensorFrame};
+use super::sampling::in_spatial_order;
 use super::scene_flow::FlowPair;
 use super::splits::sample_indices;
 use crate::config::Experiment;
@@ -82,10 +83,11 @@ fn gather(points: &[f32], picked: &[usize]) -> Vec<f32> {
     picked.iter().flat_map(|&i| points[i * 3..i * 3 + 3].to_vec()).collect()
 }
 
-/// A pair with `points` points drawn from each frame (independently), its neighbourhoods found.
+/// A pair with `points` points drawn from each frame (independently, each draw in the Morton
+/// order of its points, as segmentation examples), its neighbourhoods found.
 pub fn flow_sample(pair: &FlowPair, points: usize, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
-    let from_source = sample_indices(pair.len(), points, seed);
-    let from_target = sample_indices(pair.target.len() / 3, points, seed ^ 0x5851_F42D_4C95_7F2D);
+    let from_source = in_spatial_order(&pair.source, sample_indices(pair.len(), points, seed));
+    let from_target = in_spatial_order(&pair.target, sample_indices(pair.target.len() / 3, points, seed ^ 0x5851_F42D_4C95_7F2D));
     let source = gather(&pair.source, &from_source);
     let target = gather(&pair.target, &from_target);
     let flow = gather(&pair.flow, &from_source);
@@ -103,6 +105,32 @@ pub fn load_flow(experiment: &Experiment) -> Result<FlowSplits> {
         TaskData::Flow(dataset) => dataset.list(experiment.spec().neighbors, experiment.spec().training.seed),
         other @ (TaskData::Segmentation(_) | TaskData::Classification(_)) => {
             Err(PccnError::Unsupported(format!("{}: a {} experiment, not a scene-flow one", experiment.path().display(), other.task())))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::spatial_order;
+
+    #[test]
+    fn drawn_frames_come_in_spatial_order_with_their_flow() {
+        // Points on a scrambled grid; each point's flow is its own index, so a row that left its
+        // flow behind would show.
+        let n = 900;
+        let source: Vec<f32> = (0..n).flat_map(|i| [(i * 37 % n) as f32 % 30.0, (i * 37 % n / 30) as f32, 0.5]).collect();
+        let target: Vec<f32> = source.iter().map(|x| x + 0.25).collect();
+        let flow: Vec<f32> = (0..n).flat_map(|i| [i as f32, 0.0, 0.0]).collect();
+        let pair = FlowPair { name: "grid".into(), source: source.clone(), target, flow };
+        let sample = flow_sample(&pair, 300, NeighborWindow::Knn { k: 4 }, 3).unwrap();
+        for (frame, points) in [("source", &sample.source), ("target", &sample.target)] {
+            let order = spatial_order(points, 3);
+            assert!(order.iter().enumerate().all(|(row, &old)| row == old as usize), "{frame} not in Morton order");
+        }
+        for (p, f) in sample.source.chunks_exact(3).zip(sample.flow.chunks_exact(3)) {
+            let i = f[0] as usize;
+            assert_eq!(p, &source[i * 3..i * 3 + 3], "the flow of point {i} went to another point");
         }
     }
 }

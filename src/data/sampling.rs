@@ -158,7 +158,7 @@ pub fn draw_example(cloud: &SegmentationCloud, spec: &ExampleSpec, seed: u64) ->
 /// from all over the example (the training step on a 16,384-point example, see BENCHMARKS.md).
 /// The order of the points in an example changes nothing else: every layer is a function of
 /// each point's neighbourhood, the losses and metrics sums over points.
-fn in_spatial_order(positions: &[f32], picked: Vec<usize>) -> Vec<usize> {
+pub(crate) fn in_spatial_order(positions: &[f32], picked: Vec<usize>) -> Vec<usize> {
     let coords: Vec<f32> = picked.iter().flat_map(|&i| positions[i * 3..i * 3 + 3].iter().copied()).collect();
     spatial_order(&coords, 3).into_iter().map(|row| picked[row as usize]).collect()
 }
