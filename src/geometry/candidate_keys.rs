@@ -14,35 +14,27 @@ pub(crate) fn distance_key(distance: f32, global_index: u32) -> u64 {
 /// Writes the key of every candidate within `bound` of `q` to the front of `keys`, in candidate
 /// order, and returns how many were kept.
 ///
-/// `coords` is axis-major `[D][c]` (every candidate's x, then every y, ...), `candidates` the
-/// `c` local indices (`base` makes them global); `keys` needs room for `c + 8` entries (the
-/// vector version writes whole groups of 8 past the kept ones).
-pub(crate) fn keep_within<const D: usize>(
-    coords: &[f32],
-    candidates: &[u32],
-    base: u32,
-    q: &[f32; D],
-    bound: f32,
-    keys: &mut [u64],
-) -> usize {
+/// `coords` holds the `c` candidates' x, y and z (a plane's points with z = 0), `candidates`
+/// their `c` local indices (`base` makes them global); `keys` needs room for `c + 8` entries
+/// (the vector version writes whole groups of 8 past the kept ones).
+pub(crate) fn keep_within(coords: [&[f32]; 3], candidates: &[u32], base: u32, q: [f32; 3], bound: f32, keys: &mut [u64]) -> usize {
     let c = candidates.len();
-    assert!(coords.len() == D * c && keys.len() >= c + 8, "candidate buffers of mismatched sizes");
+    assert!(coords.iter().all(|axis| axis.len() == c) && keys.len() >= c + 8, "candidate buffers of mismatched sizes");
     #[cfg(target_arch = "x86_64")]
-    if D == 3 && std::arch::is_x86_feature_detected!("avx2") {
+    if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 is present; the sizes were checked above.
-        return unsafe { keep_within_avx2(coords, candidates, base, [q[0], q[1], q[2]], bound, keys) };
+        return unsafe { keep_within_avx2(coords, candidates, base, q, bound, keys) };
     }
     keep_within_scalar(coords, candidates, base, q, bound, keys)
 }
 
 /// The definition: one candidate at a time, without a branch on the data.
-fn keep_within_scalar<const D: usize>(coords: &[f32], candidates: &[u32], base: u32, q: &[f32; D], bound: f32, keys: &mut [u64]) -> usize {
-    let c = candidates.len();
+fn keep_within_scalar(coords: [&[f32]; 3], candidates: &[u32], base: u32, q: [f32; 3], bound: f32, keys: &mut [u64]) -> usize {
     let mut kept = 0;
     for (i, &p) in candidates.iter().enumerate() {
         let mut distance = 0.0f32;
         for (axis, &qa) in q.iter().enumerate() {
-            let delta = qa - coords[axis * c + i];
+            let delta = qa - coords[axis][i];
             distance += delta * delta;
         }
         keys[kept] = distance_key(distance, p + base);
@@ -55,11 +47,11 @@ fn keep_within_scalar<const D: usize>(coords: &[f32], candidates: &[u32], base: 
 /// permuted to the front and interleaved into keys (the scalar loop finishes the last `c % 8`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn keep_within_avx2(coords: &[f32], candidates: &[u32], base: u32, q: [f32; 3], bound: f32, keys: &mut [u64]) -> usize {
+unsafe fn keep_within_avx2(coords: [&[f32]; 3], candidates: &[u32], base: u32, q: [f32; 3], bound: f32, keys: &mut [u64]) -> usize {
     use crate::left_pack::LEFT_PACK;
     use std::arch::x86_64::*;
     let c = candidates.len();
-    let (xs, ys, zs) = (&coords[..c], &coords[c..2 * c], &coords[2 * c..]);
+    let [xs, ys, zs] = coords;
     let (qx, qy, qz) = (_mm256_set1_ps(q[0]), _mm256_set1_ps(q[1]), _mm256_set1_ps(q[2]));
     let (limit, offset) = (_mm256_set1_ps(bound), _mm256_set1_epi32(base as i32));
     let out = keys.as_mut_ptr();
@@ -126,8 +118,9 @@ mod tests {
             for bound in [0.0, 0.5, 2.0, 100.0].into_iter().chain(at_first) {
                 let mut scalar = vec![0u64; c + 8];
                 let mut fast = vec![0u64; c + 8];
-                let n_scalar = keep_within_scalar(&coords, &candidates, 10, &q, bound, &mut scalar);
-                let n_fast = keep_within(&coords, &candidates, 10, &q, bound, &mut fast);
+                let axes = [&coords[..c], &coords[c..2 * c], &coords[2 * c..]];
+                let n_scalar = keep_within_scalar(axes, &candidates, 10, q, bound, &mut scalar);
+                let n_fast = keep_within(axes, &candidates, 10, q, bound, &mut fast);
                 assert_eq!(n_scalar, n_fast, "c = {c}, bound = {bound}");
                 assert_eq!(scalar[..n_scalar], fast[..n_fast], "c = {c}, bound = {bound}");
                 let expected = candidates

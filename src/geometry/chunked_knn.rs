@@ -1,12 +1,15 @@
 //! K nearest neighbours for many queries at once: queries in Morton order are taken in small,
-//! compact chunks; one tree query per chunk bounds every member's k-th distance and fetches
-//! every support point that could be among its neighbours; each member then picks its `k`
-//! from that short candidate list with a vectorised distance loop (`candidate_keys`). Exact: it
-//! returns what the per-query search returns (the `k` smallest by `(squared distance, index)`).
+//! compact chunks; within a chunk, groups of nearby queries share one k-NN query (kiddo's tree)
+//! that bounds every member's k-th distance and one ball query (`BlockTree`) that fetches every
+//! support point that could be among their neighbours, with its coordinates; each member then
+//! picks its `k` from that short candidate list with a vectorised distance loop
+//! (`candidate_keys`). Exact: it returns what the per-query search returns (the `k` smallest by
+//! `(squared distance, index)`). Clouds of one or two axes are searched as points with z = 0.
 
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
+use super::block_tree::{BallPoints, BlockTree};
 use super::candidate_keys::keep_within;
 use super::neighborhood::squared_distance;
 use super::spatial_order::spatial_order;
@@ -21,9 +24,12 @@ const CHUNK: usize = 256;
 const NEAR: f32 = 0.75;
 
 /// Writes the `k` nearest of `points` (local indices + `base`) for every query into its row of
-/// `indices` / `valid` (`[queries.len(), k]`). Requires `points.len() > k`.
+/// `indices` / `valid` (`[queries.len(), k]`). Requires `points.len() > k`; `tree` and
+/// `blocks` hold the same `points`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn chunked_knn<const D: usize, T>(
     tree: &T,
+    blocks: &BlockTree,
     points: &[[f32; D]],
     base: u32,
     queries: &[[f32; D]],
@@ -40,17 +46,14 @@ pub(crate) fn chunked_knn<const D: usize, T>(
     let order = spatial_order(&flat, D);
     let rows = RowWriter { indices: indices.as_mut_ptr(), valid: valid.as_mut_ptr(), k };
     order.par_chunks(CHUNK).for_each_init(Scratch::default, |scratch, chunk| {
-        search_chunk(tree, points, base, queries, chunk, k, scratch, &rows);
+        search_chunk(tree, blocks, points, base, queries, chunk, k, scratch, &rows);
     });
 }
 
-/// What the chunked search needs from a tree: a k-NN and a ball query, both unsorted, as
-/// local indices.
+/// What the chunked search needs from a tree: a k-NN query, unsorted, as local indices.
 pub(crate) trait TreeQueries<const D: usize> {
     /// The `k` nearest points' indices (any order).
     fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>);
-    /// Every point with squared distance `<= r2` (any order).
-    fn within(&self, q: &[f32; D], r2: f32, out: &mut Vec<u32>);
 }
 
 impl<const D: usize> TreeQueries<D> for kiddo::ImmutableKdTree<f32, D> {
@@ -59,11 +62,11 @@ impl<const D: usize> TreeQueries<D> for kiddo::ImmutableKdTree<f32, D> {
         out.clear();
         out.extend(self.query(q).nearest_n::<SquaredEuclidean<f32>>(k).unsorted().execute().iter().map(|r| r.item));
     }
+}
 
-    fn within(&self, q: &[f32; D], r2: f32, out: &mut Vec<u32>) {
-        out.clear();
-        out.extend(self.query(q).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().iter().map(|r| r.item));
-    }
+/// A point of one to three axes as x, y, z (missing axes 0).
+fn in_space<const D: usize>(p: &[f32; D]) -> [f32; 3] {
+    std::array::from_fn(|axis| if axis < D { p[axis] } else { 0.0 })
 }
 
 /// Disjoint row writes from several threads.
@@ -95,9 +98,7 @@ impl RowWriter {
 #[derive(Default)]
 struct Scratch {
     seed: Vec<u32>,
-    candidates: Vec<u32>,
-    /// Candidate coordinates, axis-major `[D][c]`.
-    coords: Vec<f32>,
+    candidates: BallPoints,
     picked: Vec<(f32, u32)>,
     /// One member's kept candidates as `candidate_keys::distance_key`s (`c + 8` entries).
     keys: Vec<u64>,
@@ -106,6 +107,7 @@ struct Scratch {
 #[allow(clippy::too_many_arguments)]
 fn search_chunk<const D: usize, T: TreeQueries<D>>(
     tree: &T,
+    blocks: &BlockTree,
     points: &[[f32; D]],
     base: u32,
     queries: &[[f32; D]],
@@ -129,8 +131,12 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
         // candidates when the centre lies in that group's ball, else from the tree.
         match previous {
             Some((c, r2)) if squared_distance(&centre, &c) <= r2 && s.candidates.len() >= k => {
+                let ([xs, ys, zs], at) = (&s.candidates.coords, in_space(&centre));
                 s.picked.clear();
-                s.picked.extend(s.candidates.iter().map(|&p| (squared_distance(&centre, &points[p as usize]), p)));
+                s.picked.extend(s.candidates.ids.iter().enumerate().map(|(i, &p)| {
+                    let (dx, dy, dz) = (at[0] - xs[i], at[1] - ys[i], at[2] - zs[i]);
+                    (dx * dx + dy * dy + dz * dz, p)
+                }));
                 s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
                 s.seed.clear();
                 s.seed.extend(s.picked[..k].iter().map(|&(_, p)| p));
@@ -157,7 +163,7 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
         let inside = previous.is_some_and(|(c, r2)| squared_distance(&centre, &c).sqrt() + reach <= r2.sqrt() * (1.0 - 1e-4));
         if !inside {
             let r2 = reach * reach * (1.0 + 1e-4) + f32::MIN_POSITIVE;
-            tree.within(&centre, r2, &mut s.candidates);
+            blocks.within(in_space(&centre), r2, &mut s.candidates);
             previous = Some((centre, reach * reach));
         }
         pick_group(points, base, queries, chunk, &bounds, k, s, rows);
@@ -177,12 +183,7 @@ fn pick_group<const D: usize>(
     rows: &RowWriter,
 ) {
     let c = s.candidates.len();
-    s.coords.clear();
-    // Axis-major: every candidate's x, then every y, ... (the axis indexes each point's array)
-    #[allow(clippy::needless_range_loop)]
-    for axis in 0..D {
-        s.coords.extend(s.candidates.iter().map(|&p| points[p as usize][axis]));
-    }
+    let [xs, ys, zs] = &s.candidates.coords;
     s.keys.clear();
     s.keys.resize(c + 8, 0);
     let mut have_previous = false;
@@ -201,7 +202,7 @@ fn pick_group<const D: usize>(
             bound = bound.min(previous_bound);
         }
         have_previous = true;
-        let kept = keep_within(&s.coords, &s.candidates, base, qp, bound, &mut s.keys);
+        let kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), bound, &mut s.keys);
         // At least k pass: the k seed points lie within the centre bound and the previous
         // member's k neighbours within the previous bound, and all of them are candidates.
         debug_assert!(kept >= k);

@@ -1,5 +1,6 @@
 //! Point sets and neighbour search.
 
+mod block_tree;
 mod brute_force;
 mod candidate_keys;
 mod chunked_knn;

@@ -6,6 +6,7 @@ use std::num::NonZeroUsize;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
+use super::block_tree::BlockTree;
 use super::brute_force::brute_force_cloud;
 use super::chunked_knn::chunked_knn;
 use super::cloud_batch::CloudBatch;
@@ -110,6 +111,8 @@ impl CloudIndex for BruteForce {
 /// A k-d tree over one cloud's points, with the points themselves for exact distances.
 struct CloudTree<const D: usize> {
     tree: ImmutableKdTree<f32, D>,
+    /// The ball queries of the chunked k-NN search (clouds of up to 3 axes), built on its first use.
+    blocks: std::sync::OnceLock<BlockTree>,
     points: Vec<[f32; D]>,
     /// Global index of the cloud's first point.
     base: u32,
@@ -123,7 +126,7 @@ impl<const D: usize> CloudTree<D> {
             .map(|c| c.try_into().expect("chunks of D coordinates"))
             .collect();
         let tree = ImmutableKdTree::new_from_slice_parallel(&points).expect("a validated, non-empty cloud builds a tree");
-        CloudTree { tree, points, base: range.start as u32 }
+        CloudTree { tree, blocks: std::sync::OnceLock::new(), points, base: range.start as u32 }
     }
 }
 
@@ -145,7 +148,8 @@ impl<const D: usize> CloudIndex for CloudTree<D> {
                 .chunks_exact(D)
                 .map(|c| c.try_into().expect("chunks of D coordinates"))
                 .collect();
-            chunked_knn(&self.tree, &self.points, self.base, &local, k, indices, valid);
+            let blocks = self.blocks.get_or_init(|| BlockTree::build(&self.points));
+            chunked_knn(&self.tree, blocks, &self.points, self.base, &local, k, indices, valid);
             return;
         }
         let query_start = query_range.start;
