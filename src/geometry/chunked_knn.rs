@@ -69,6 +69,14 @@ fn in_space<const D: usize>(p: &[f32; D]) -> [f32; 3] {
     std::array::from_fn(|axis| if axis < D { p[axis] } else { 0.0 })
 }
 
+/// A squared bound on the k-th distance of a point `squared_apart` (squared) from another whose k
+/// nearest all lie within `radius`: by the triangle inequality they all lie within
+/// `sqrt(squared_apart) + radius` of it. Padded for rounding in the distances it is compared with.
+fn triangle_bound(squared_apart: f32, radius: f32) -> f32 {
+    let reach = squared_apart.sqrt() + radius;
+    reach * reach * (1.0 + 1e-5) + f32::MIN_POSITIVE
+}
+
 /// Disjoint row writes from several threads.
 struct RowWriter {
     indices: *mut u32,
@@ -129,7 +137,7 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
         // Any k points bound every member's k-th distance (the k-th nearest is no farther than
         // the farthest of any k points): the centre's k nearest among the previous group's
         // candidates when the centre lies in that group's ball, else from the tree.
-        match previous {
+        let centre_bound = match previous {
             Some((c, r2)) if squared_distance(&centre, &c) <= r2 && s.candidates.len() >= k => {
                 let ([xs, ys, zs], at) = (&s.candidates.coords, in_space(&centre));
                 s.picked.clear();
@@ -137,14 +145,18 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
                     let (dx, dy, dz) = (at[0] - xs[i], at[1] - ys[i], at[2] - zs[i]);
                     (dx * dx + dy * dy + dz * dz, p)
                 }));
-                s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+                let (_, &mut kth, _) = s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
                 s.seed.clear();
                 s.seed.extend(s.picked[..k].iter().map(|&(_, p)| p));
+                kth.0
             }
-            _ => tree.nearest(&centre, k, &mut s.seed),
-        }
-        let centre_bound = s.seed.iter().map(|&p| squared_distance(&centre, &points[p as usize])).fold(0.0f32, f32::max);
+            _ => {
+                tree.nearest(&centre, k, &mut s.seed);
+                s.seed.iter().map(|&p| squared_distance(&centre, &points[p as usize])).fold(0.0f32, f32::max)
+            }
+        };
         let near2 = NEAR * NEAR * centre_bound;
+        let centre_radius = centre_bound.sqrt();
         let mut reach = 0.0f32;
         let mut bounds = [f32::NAN; CHUNK];
         for member in first..chunk.len() {
@@ -154,7 +166,8 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
                 continue;
             }
             open[member] = false;
-            let bound = s.seed.iter().map(|&p| squared_distance(qp, &points[p as usize])).fold(0.0f32, f32::max);
+            // Every seed is within the centre's radius of the centre, so within this of the member.
+            let bound = triangle_bound(to_centre, centre_radius);
             bounds[member] = bound;
             reach = reach.max(to_centre.sqrt() + bound.sqrt());
         }
@@ -186,7 +199,8 @@ fn pick_group<const D: usize>(
     let [xs, ys, zs] = &s.candidates.coords;
     s.keys.clear();
     s.keys.resize(c + 8, 0);
-    let mut have_previous = false;
+    // The member searched last.
+    let mut previous: Option<u32> = None;
     for (&q, &centre_bound) in chunk.iter().zip(bounds) {
         if centre_bound.is_nan() {
             continue; // another group's member
@@ -196,16 +210,20 @@ fn pick_group<const D: usize>(
         // The previous member's k neighbours bound this member's k-th distance too, often more
         // tightly than the centre's (members follow each other in Morton order); fewer keys
         // pass the filter and the sort below is shorter.
-        if have_previous {
-            let previous_bound =
-                s.keys[..k].iter().map(|&key| squared_distance(qp, &points[(key as u32 - base) as usize])).fold(0.0f32, f32::max);
-            bound = bound.min(previous_bound);
+        if let Some(previous) = previous {
+            let previous_kth = f32::from_bits((s.keys[k - 1] >> 32) as u32);
+            bound = bound.min(triangle_bound(squared_distance(qp, &queries[previous as usize]), previous_kth.sqrt()));
         }
-        have_previous = true;
-        let kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), bound, &mut s.keys);
-        // At least k pass: the k seed points lie within the centre bound and the previous
-        // member's k neighbours within the previous bound, and all of them are candidates.
-        debug_assert!(kept >= k);
+        previous = Some(q);
+        let mut kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), bound, &mut s.keys);
+        if kept < k {
+            // Only rounding in the triangle bounds can leave fewer than k; the seeds' own farthest
+            // distance is a bound by construction, and no larger than the centre's triangle bound
+            // the group's ball was fetched for.
+            let seeds_bound = s.seed.iter().map(|&p| squared_distance(qp, &points[p as usize])).fold(0.0f32, f32::max);
+            kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), seeds_bound, &mut s.keys);
+            assert!(kept >= k, "the chunked search lost a neighbour: {kept} < k = {k} candidates within the seeds' bound");
+        }
         s.keys[..kept].sort_unstable();
         // SAFETY: q < queries.len() and this chunk owns row q.
         let (row_indices, row_valid) = unsafe { rows.row(q as usize) };
