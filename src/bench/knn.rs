@@ -1,4 +1,4 @@
-//! `pccn-bench knn`: k-d tree build and K-nearest-neighbour query of a real scan.
+//! `pccn-bench knn`: search structure build and K-nearest-neighbour query of a real scan.
 
 use std::path::PathBuf;
 use std::time::Instant;

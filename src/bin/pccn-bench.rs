@@ -20,7 +20,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Build a k-d tree over a velodyne scan and find every point's K nearest neighbours.
+    /// Build the search structure over a velodyne scan and find every point's K nearest neighbours.
     Knn {
         /// A `.bin` scan: float32 x, y, z, intensity per point.
         #[arg(long)]

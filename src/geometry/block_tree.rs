@@ -26,6 +26,8 @@ pub(crate) struct BlockTree {
     coords: [Vec<f32>; 3],
     /// Each sorted point's index in the cloud (`u32::MAX` for the padding).
     ids: Vec<u32>,
+    /// Points held, padding not included.
+    points: usize,
     /// `levels[0]`: one box per leaf; `levels[l]`: one box per `FAN` boxes of level `l - 1`; the
     /// last level has one group of `FAN` (the root's children).
     levels: Vec<Boxes>,
@@ -81,7 +83,27 @@ impl BlockTree {
             });
             levels.push(parents);
         }
-        BlockTree { coords, ids, levels }
+        BlockTree { coords, ids, points: n, levels }
+    }
+
+    /// The points' Morton order (`order[new] = old`, as `spatial_order` gives it).
+    pub(crate) fn order(&self) -> &[u32] {
+        &self.ids[..self.points]
+    }
+
+    /// A first guess at the radius that holds `k` points: the cloud's diagonal times `sqrt(k / n)`
+    /// (the spacing of points spread over a surface), or 1 for a cloud of one spot. Positive.
+    pub(crate) fn typical_radius(&self, k: usize) -> f32 {
+        let top = self.levels.last().expect("at least the leaf level");
+        let extent: f32 = (0..3)
+            .map(|axis| {
+                let low = top.low[axis].iter().copied().fold(f32::INFINITY, f32::min);
+                let high = top.high[axis].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                (high - low).max(0.0).powi(2)
+            })
+            .sum();
+        let radius = extent.sqrt() * (k as f32 / self.points.max(1) as f32).sqrt();
+        if radius.is_finite() && radius > 0.0 { radius } else { 1.0 }
     }
 
     /// Every point with squared distance (`((dx² + dy²) + dz²`, no fused multiply-add) at most

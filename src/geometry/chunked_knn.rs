@@ -1,12 +1,11 @@
 //! K nearest neighbours for many queries at once: queries in Morton order are taken in small,
-//! compact chunks; within a chunk, groups of nearby queries share one k-NN query (kiddo's tree)
-//! that bounds every member's k-th distance and one ball query (`BlockTree`) that fetches every
+//! compact chunks; within a chunk, groups of nearby queries share the centre's k nearest, which
+//! bound every member's k-th distance, and one ball query (`BlockTree`) that fetches every
 //! support point that could be among their neighbours, with its coordinates; each member then
 //! picks its `k` from that short candidate list with a vectorised distance loop
 //! (`candidate_keys`). Exact: it returns what the per-query search returns (the `k` smallest by
 //! `(squared distance, index)`). Clouds of one or two axes are searched as points with z = 0.
 
-use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
 use super::block_tree::{BallPoints, BlockTree};
@@ -19,16 +18,24 @@ use super::spatial_order::spatial_order;
 /// against 202 ms for 64 and 221 ms for 32 (512 and 1024: no better).
 const CHUNK: usize = 256;
 
+/// The first seed ball has the last group's k-th radius times this; each next one this much more.
+const SEED_GROWTH: f32 = 1.5;
+
+/// A member's k-th distance is first guessed as the previous member's plus this fraction of the
+/// distance between the two (the triangle bound takes all of it); when fewer than k candidates
+/// lie within the guess, the bound decides. On the 124,668-point frame with k = 50, 0.25 kept 59
+/// keys a member on average (83% at most 64, the sorting network's size) and fell back for 10%
+/// of members; 0.5 kept 65 (70%, 3% fell back), the bound alone 77 (45%).
+const GUESS: f32 = 0.25;
+
 /// Members farther than this fraction of the centre's k-th distance from the centre go to a
 /// later group: one outlier would otherwise inflate the whole group's ball.
 const NEAR: f32 = 0.75;
 
 /// Writes the `k` nearest of `points` (local indices + `base`) for every query into its row of
-/// `indices` / `valid` (`[queries.len(), k]`). Requires `points.len() > k`; `tree` and
-/// `blocks` hold the same `points`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn chunked_knn<const D: usize, T>(
-    tree: &T,
+/// `indices` / `valid` (`[queries.len(), k]`). Requires `points.len() > k`; `blocks` holds the
+/// same `points`.
+pub(crate) fn chunked_knn<const D: usize>(
     blocks: &BlockTree,
     points: &[[f32; D]],
     base: u32,
@@ -36,32 +43,21 @@ pub(crate) fn chunked_knn<const D: usize, T>(
     k: usize,
     indices: &mut [u32],
     valid: &mut [bool],
-) where
-    T: TreeQueries<D> + Sync,
-{
+) {
     assert!(points.len() > k && k > 0, "chunked search needs more than k = {k} support points");
     assert_eq!(indices.len(), queries.len() * k);
     assert_eq!(valid.len(), queries.len() * k);
-    let flat: Vec<f32> = queries.iter().flatten().copied().collect();
-    let order = spatial_order(&flat, D);
+    // The queries in Morton order: the block tree's own order when they are its points.
+    let order = if queries == points {
+        std::borrow::Cow::Borrowed(blocks.order())
+    } else {
+        let flat: Vec<f32> = queries.iter().flatten().copied().collect();
+        std::borrow::Cow::Owned(spatial_order(&flat, D))
+    };
     let rows = RowWriter { indices: indices.as_mut_ptr(), valid: valid.as_mut_ptr(), k };
     order.par_chunks(CHUNK).for_each_init(Scratch::default, |scratch, chunk| {
-        search_chunk(tree, blocks, points, base, queries, chunk, k, scratch, &rows);
+        search_chunk(blocks, points, base, queries, chunk, k, scratch, &rows);
     });
-}
-
-/// What the chunked search needs from a tree: a k-NN query, unsorted, as local indices.
-pub(crate) trait TreeQueries<const D: usize> {
-    /// The `k` nearest points' indices (any order).
-    fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>);
-}
-
-impl<const D: usize> TreeQueries<D> for kiddo::ImmutableKdTree<f32, D> {
-    fn nearest(&self, q: &[f32; D], k: usize, out: &mut Vec<u32>) {
-        let k = std::num::NonZeroUsize::new(k).expect("k > 0");
-        out.clear();
-        out.extend(self.query(q).nearest_n::<SquaredEuclidean<f32>>(k).unsorted().execute().iter().map(|r| r.item));
-    }
 }
 
 /// A point of one to three axes as x, y, z (missing axes 0).
@@ -107,14 +103,51 @@ impl RowWriter {
 struct Scratch {
     seed: Vec<u32>,
     candidates: BallPoints,
+    /// The ball of the centre's seeds, when they do not come from the candidates.
+    seed_ball: BallPoints,
+    /// The last group's centre's k-th distance (not squared).
+    seed_radius: Option<f32>,
     picked: Vec<(f32, u32)>,
     /// One member's kept candidates as `candidate_keys::distance_key`s (`c + 8` entries).
     keys: Vec<u64>,
 }
 
+/// The `k` nearest of `found` to `at` into `seed` (any order); returns the k-th squared distance.
+/// Requires `found.len() >= k`.
+fn nearest_among(found: &BallPoints, at: [f32; 3], k: usize, picked: &mut Vec<(f32, u32)>, seed: &mut Vec<u32>) -> f32 {
+    let [xs, ys, zs] = &found.coords;
+    picked.clear();
+    picked.extend(found.ids.iter().enumerate().map(|(i, &p)| {
+        let (dx, dy, dz) = (at[0] - xs[i], at[1] - ys[i], at[2] - zs[i]);
+        (dx * dx + dy * dy + dz * dz, p)
+    }));
+    let (_, &mut (kth, _), _) = picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+    seed.clear();
+    seed.extend(picked[..k].iter().map(|&(_, p)| p));
+    kth
+}
+
+/// The centre's `k` nearest from ball queries around it, the first one with the last group's
+/// k-th radius times `SEED_GROWTH` (neighbouring groups have similar densities; the block tree's
+/// typical radius when there is none), growing by that factor while the ball holds fewer than
+/// `k` points: a ball with at least `k` points holds the centre's `k` nearest. Ends: the radius
+/// grows to infinity at worst, and that ball holds all of the more than `k` points.
+fn seeds_from_ball(blocks: &BlockTree, at: [f32; 3], k: usize, s: &mut Scratch) -> f32 {
+    let mut radius = match s.seed_radius {
+        Some(r) if r > 0.0 => r * SEED_GROWTH,
+        _ => blocks.typical_radius(k),
+    };
+    loop {
+        blocks.within(at, radius * radius, &mut s.seed_ball);
+        if s.seed_ball.len() >= k {
+            return nearest_among(&s.seed_ball, at, k, &mut s.picked, &mut s.seed);
+        }
+        radius *= SEED_GROWTH;
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
-fn search_chunk<const D: usize, T: TreeQueries<D>>(
-    tree: &T,
+fn search_chunk<const D: usize>(
     blocks: &BlockTree,
     points: &[[f32; D]],
     base: u32,
@@ -136,25 +169,15 @@ fn search_chunk<const D: usize, T: TreeQueries<D>>(
         let centre = queries[chunk[first] as usize];
         // Any k points bound every member's k-th distance (the k-th nearest is no farther than
         // the farthest of any k points): the centre's k nearest among the previous group's
-        // candidates when the centre lies in that group's ball, else from the tree.
+        // candidates when the centre lies in that group's ball, else from a ball around it.
+        let at = in_space(&centre);
         let centre_bound = match previous {
             Some((c, r2)) if squared_distance(&centre, &c) <= r2 && s.candidates.len() >= k => {
-                let ([xs, ys, zs], at) = (&s.candidates.coords, in_space(&centre));
-                s.picked.clear();
-                s.picked.extend(s.candidates.ids.iter().enumerate().map(|(i, &p)| {
-                    let (dx, dy, dz) = (at[0] - xs[i], at[1] - ys[i], at[2] - zs[i]);
-                    (dx * dx + dy * dy + dz * dz, p)
-                }));
-                let (_, &mut kth, _) = s.picked.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
-                s.seed.clear();
-                s.seed.extend(s.picked[..k].iter().map(|&(_, p)| p));
-                kth.0
+                nearest_among(&s.candidates, at, k, &mut s.picked, &mut s.seed)
             }
-            _ => {
-                tree.nearest(&centre, k, &mut s.seed);
-                s.seed.iter().map(|&p| squared_distance(&centre, &points[p as usize])).fold(0.0f32, f32::max)
-            }
+            _ => seeds_from_ball(blocks, at, k, s),
         };
+        s.seed_radius = Some(centre_bound.sqrt());
         let near2 = NEAR * NEAR * centre_bound;
         let centre_radius = centre_bound.sqrt();
         let mut reach = 0.0f32;
@@ -205,17 +228,24 @@ fn pick_group<const D: usize>(
         if centre_bound.is_nan() {
             continue; // another group's member
         }
-        let mut bound = centre_bound;
         let qp = &queries[q as usize];
+        let mut bound = centre_bound;
+        let mut guess = centre_bound;
         // The previous member's k neighbours bound this member's k-th distance too, often more
-        // tightly than the centre's (members follow each other in Morton order); fewer keys
-        // pass the filter and the sort below is shorter.
+        // tightly than the centre's (members follow each other in Morton order); a guess below
+        // that bound, kept when at least k candidates lie within it, shortens the sort further.
         if let Some(previous) = previous {
-            let previous_kth = f32::from_bits((s.keys[k - 1] >> 32) as u32);
-            bound = bound.min(triangle_bound(squared_distance(qp, &queries[previous as usize]), previous_kth.sqrt()));
+            let previous_kth = f32::from_bits((s.keys[k - 1] >> 32) as u32).sqrt();
+            let apart = squared_distance(qp, &queries[previous as usize]);
+            bound = bound.min(triangle_bound(apart, previous_kth));
+            let g = previous_kth + GUESS * apart.sqrt();
+            guess = bound.min(g * g);
         }
         previous = Some(q);
-        let mut kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), bound, &mut s.keys);
+        let mut kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), guess, &mut s.keys);
+        if kept < k && guess < bound {
+            kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), bound, &mut s.keys);
+        }
         if kept < k {
             // Only rounding in the triangle bounds can leave fewer than k; the seeds' own farthest
             // distance is a bound by construction, and no larger than the centre's triangle bound
@@ -224,7 +254,7 @@ fn pick_group<const D: usize>(
             kept = keep_within([xs, ys, zs], &s.candidates.ids, base, in_space(qp), seeds_bound, &mut s.keys);
             assert!(kept >= k, "the chunked search lost a neighbour: {kept} < k = {k} candidates within the seeds' bound");
         }
-        s.keys[..kept].sort_unstable();
+        super::key_sort::sort_keys(&mut s.keys[..kept]);
         // SAFETY: q < queries.len() and this chunk owns row q.
         let (row_indices, row_valid) = unsafe { rows.row(q as usize) };
         for ((index, valid), &key) in row_indices.iter_mut().zip(row_valid.iter_mut()).zip(&s.keys[..k]) {

@@ -5,6 +5,7 @@ mod brute_force;
 mod candidate_keys;
 mod chunked_knn;
 mod cloud_batch;
+mod key_sort;
 mod neighbor_error;
 mod neighbor_search;
 mod neighborhood;

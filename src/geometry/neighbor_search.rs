@@ -1,7 +1,10 @@
-//! Neighbour search with kiddo's immutable k-d tree: one tree per support cloud, queries in
+//! Neighbour search: K nearest neighbours of clouds of up to 3 axes by the chunked search over
+//! a block tree, everything else (radius windows, more axes, clouds of at most k points) one
+//! query at a time with kiddo's immutable k-d tree; one structure per support cloud, queries in
 //! parallel, results written straight into the neighbour table.
 
 use std::num::NonZeroUsize;
+use std::sync::OnceLock;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
@@ -37,8 +40,9 @@ pub struct SupportIndex {
 }
 
 impl SupportIndex {
-    /// Validates the batch and builds one tree per cloud (in parallel over clouds; a large
-    /// cloud's tree is itself built in parallel).
+    /// Validates the batch and builds each cloud's block tree (in parallel over clouds; a large
+    /// cloud's Morton sort is itself parallel); a k-d tree is built on a cloud's first query that
+    /// needs one (radius windows, more than 3 axes, at most k points).
     pub fn build(support: &CloudBatch) -> Result<Self, NeighborError> {
         support.validate(PointRole::Support)?;
         let clouds = (0..support.clouds())
@@ -108,11 +112,14 @@ impl CloudIndex for BruteForce {
     }
 }
 
-/// A k-d tree over one cloud's points, with the points themselves for exact distances.
+/// Search structures over one cloud's points, with the points themselves for exact distances.
 struct CloudTree<const D: usize> {
-    tree: ImmutableKdTree<f32, D>,
-    /// The ball queries of the chunked k-NN search (clouds of up to 3 axes), built on its first use.
-    blocks: std::sync::OnceLock<BlockTree>,
+    /// The k-d tree of the per-query search (radius windows, more than 3 axes, clouds of at most
+    /// k points), built on first use, on one thread: a parallel build inside the lock could pick
+    /// up another query of this cloud on the same thread and wait on itself.
+    tree: OnceLock<ImmutableKdTree<f32, D>>,
+    /// The block tree of the chunked k-NN search (clouds of up to 3 axes).
+    blocks: Option<BlockTree>,
     points: Vec<[f32; D]>,
     /// Global index of the cloud's first point.
     base: u32,
@@ -125,8 +132,12 @@ impl<const D: usize> CloudTree<D> {
             .chunks_exact(D)
             .map(|c| c.try_into().expect("chunks of D coordinates"))
             .collect();
-        let tree = ImmutableKdTree::new_from_slice_parallel(&points).expect("a validated, non-empty cloud builds a tree");
-        CloudTree { tree, blocks: std::sync::OnceLock::new(), points, base: range.start as u32 }
+        let blocks = (D <= 3).then(|| BlockTree::build(&points));
+        CloudTree { tree: OnceLock::new(), blocks, points, base: range.start as u32 }
+    }
+
+    fn tree(&self) -> &ImmutableKdTree<f32, D> {
+        self.tree.get_or_init(|| ImmutableKdTree::new_from_slice(&self.points).expect("a validated, non-empty cloud builds a tree"))
     }
 }
 
@@ -143,21 +154,21 @@ impl<const D: usize> CloudIndex for CloudTree<D> {
         let query_range = queries.range(cloud);
         let k = window.slots();
         let radius2 = window.squared_radius();
-        if radius2.is_none() && self.points.len() > k && D <= 3 {
+        if let (None, Some(blocks), true) = (radius2, &self.blocks, self.points.len() > k) {
             let local: Vec<[f32; D]> = queries.coords[query_range.start * D..query_range.end * D]
                 .chunks_exact(D)
                 .map(|c| c.try_into().expect("chunks of D coordinates"))
                 .collect();
-            let blocks = self.blocks.get_or_init(|| BlockTree::build(&self.points));
-            chunked_knn(&self.tree, blocks, &self.points, self.base, &local, k, indices, valid);
+            chunked_knn(blocks, &self.points, self.base, &local, k, indices, valid);
             return;
         }
         let query_start = query_range.start;
+        let tree = self.tree();
         indices.par_chunks_mut(k).zip(valid.par_chunks_mut(k)).enumerate().with_min_len(QUERIES_PER_TASK).for_each_init(
             Vec::new,
             |candidates, (local, (row_indices, row_valid))| {
                 let q: [f32; D] = queries.point(query_start + local).try_into().expect("D coordinates");
-                nearest_candidates(&self.tree, &self.points, &q, k, radius2, candidates);
+                nearest_candidates(tree, &self.points, &q, k, radius2, candidates);
                 for c in candidates.iter_mut() {
                     c.1 += self.base;
                 }
