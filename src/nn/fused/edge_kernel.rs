@@ -453,11 +453,15 @@ mod tests {
             (32, 64, EdgeActivation::Relu),
             (8, 72, EdgeActivation::Relu),
         ];
-        for &(o, h, act) in &cases {
+        // Per-slot weights (some slots padded), and one weight per row (one row of weight 0).
+        for (&(o, h, act), row_weights) in cases.iter().flat_map(|case| [(case, false), (case, true)]) {
             let (m, n, k) = (70, 50, 5);
             let (qa, sb, pp, w1, b1) = (values(m * h, 1), values(n * h, 2), values(n * o, 3), values(h * o, 4), values(o, 5));
             let indices: Vec<u32> = (0..m * k).map(|x| (x * 7 % n) as u32).collect();
-            let weights: Vec<f32> = (0..m * k).map(|x| if x % 4 == 3 { 0.0 } else { 0.25 }).collect();
+            let weights: Vec<f32> = match row_weights {
+                false => (0..m * k).map(|x| if x % 4 == 3 { 0.0 } else { 0.25 }).collect(),
+                true => (0..m).map(|i| if i == 3 { 0.0 } else { 0.2 + (i % 3) as f32 }).collect(),
+            };
             let p = EdgeProblem {
                 query_terms: &qa,
                 support_terms: &sb,
@@ -466,7 +470,7 @@ mod tests {
                 b1: &b1,
                 indices: &indices,
                 weights: &weights,
-                row_weights: false,
+                row_weights,
                 activation: act,
                 m,
                 n,
@@ -476,7 +480,7 @@ mod tests {
             };
             let (fast, slow) = (edge_forward(&p), naive(&p));
             for (a, b) in fast.iter().zip(&slow) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o})");
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h}, row weights {row_weights})");
             }
         }
     }

@@ -276,6 +276,20 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
     if p.o != o || N > 4 || p.h > 64 || p.activation != EdgeActivation::Relu {
         return false;
     }
+    // SAFETY: as this function's.
+    unsafe { if p.row_weights { forward_paired_rows::<N, true>(p, first, out) } else { forward_paired_rows::<N, false>(p, first, out) } }
+    true
+}
+
+/// [`forward_paired`]'s loop. With `ROW_WEIGHTS` every slot of a row has the row's weight, so
+/// the slots are summed unweighted and the sum scaled once (a row of weight 0 is all zeros).
+///
+/// # Safety
+/// As [`forward`]; `p` passed [`forward_paired`]'s checks.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+    let o = 8 * N;
     let (h, k) = (p.h, p.k);
     let mut act = vec![0.0f32; h];
     let (mut act0, mut act1) = (vec![0.0f32; h], vec![0.0f32; h]);
@@ -283,12 +297,18 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
     for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
         let i = first + r;
         let mut acc = [_mm256_setzero_ps(); N];
+        let row_weight = if ROW_WEIGHTS { p.weights[i] } else { 1.0 };
+        if row_weight == 0.0 {
+            unsafe { store(out_row.as_mut_ptr(), &acc) };
+            continue;
+        }
         let a_i = &p.query_terms[i * h..(i + 1) * h];
         // A live slot waiting for a partner: (support point, weight).
         let mut waiting: Option<(usize, f32)> = None;
         for s in 0..k {
             prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
-            let w = p.weight(i, s);
+            // With row weights the constant 1.0 folds the multiplies below away.
+            let w = if ROW_WEIGHTS { 1.0 } else { p.weight(i, s) };
             if w == 0.0 {
                 continue;
             }
@@ -309,9 +329,12 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
         if let Some((j, w)) = waiting {
             unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) };
         }
+        if ROW_WEIGHTS {
+            let scale = _mm256_set1_ps(row_weight);
+            acc.iter_mut().for_each(|x| *x = _mm256_mul_ps(*x, scale));
+        }
         unsafe { store(out_row.as_mut_ptr(), &acc) };
     }
-    true
 }
 
 /// ReLU activations of two slots of row `a_i` with support points `j = [j0, j1]` into `acts`
