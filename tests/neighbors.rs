@@ -85,6 +85,23 @@ fn duplicates_and_grids_break_ties_by_index() {
 }
 
 #[test]
+fn a_cloud_of_one_spot_and_far_queries_are_searched_exactly() {
+    // Every support point at one spot (no extent to guess a radius from), the queries far from
+    // it and from each other, and a dense cluster beside a lone far point: the seed balls must
+    // grow a long way, and every tie goes to the lower index.
+    let spot = CloudBatch::single([5.0f32, 5.0, 5.0].repeat(100), 3);
+    let far = CloudBatch::single(vec![0.0, 0.0, 0.0, 1.0e4, 0.0, 0.0, 5.0, 5.0, 5.0], 3);
+    assert_matches_brute_force(&spot, &far, NeighborWindow::Knn { k: 10 });
+    let found = search_neighbors(&spot, &far, NeighborWindow::Knn { k: 10 }).unwrap();
+    assert_eq!(found.row(1).0, (0..10).collect::<Vec<u32>>(), "ties by index");
+    let mut rng = SplitMix64::new(9);
+    let mut coords = rng.uniform_vec(3 * 2000, 0.0, 0.01);
+    coords.extend([3.0e3, -2.0e3, 1.0e3]);
+    let clustered = CloudBatch::single(coords, 3);
+    assert_matches_brute_force(&clustered, &clustered, NeighborWindow::Knn { k: 16 });
+}
+
+#[test]
 fn fewer_support_points_than_k_are_masked() {
     let support = CloudBatch::from_clouds(&[&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0], &[5.0, 5.0, 5.0]], 3);
     let queries = CloudBatch::from_clouds(&[&[0.1, 0.0, 0.0], &[5.0, 5.0, 4.0]], 3);
