@@ -134,7 +134,7 @@ fn nearest_among(found: &BallPoints, at: [f32; 3], k: usize, picked: &mut Vec<(f
 /// factor while the ball holds fewer than `k` points: a ball with at least `k` points holds the
 /// centre's `k` nearest. A chunk's first group has no radius to start from: it starts from the
 /// block tree's typical radius over `FIRST_SEED_SHRINK` and doubles (one cloud-wide guess is far
-/// too large near a lidar, where a ball of it held thousands of points). Ends: the radius grows
+/// too large near a lidar, where a ball of it can hold thousands of points). Ends: the radius grows
 /// to infinity at worst, and that ball holds all of the more than `k` points.
 fn seeds_from_ball(blocks: &BlockTree, at: [f32; 3], k: usize, s: &mut Scratch) -> f32 {
     let (mut radius, growth) = match s.seed_radius {
