@@ -20,7 +20,7 @@ const CHUNK: usize = 256;
 
 /// The first seed ball has the last group's k-th radius times this; each next one this much more.
 const SEED_GROWTH: f32 = 1.5;
-/// A chunk's first seed ball has the block tree's typical radius divided by this.
+/// A search task's first seed ball has the block tree's typical radius divided by this.
 const FIRST_SEED_SHRINK: f32 = 64.0;
 
 /// A member's k-th distance is first guessed as the previous member's plus this fraction of the
@@ -132,9 +132,9 @@ fn nearest_among(found: &BallPoints, at: [f32; 3], k: usize, picked: &mut Vec<(f
 /// The centre's `k` nearest from ball queries around it, the first one with the last group's
 /// k-th radius times `SEED_GROWTH` (neighbouring groups have similar densities), growing by that
 /// factor while the ball holds fewer than `k` points: a ball with at least `k` points holds the
-/// centre's `k` nearest. A chunk's first group has no radius to start from: it starts from the
-/// block tree's typical radius over `FIRST_SEED_SHRINK` and doubles (one cloud-wide guess is far
-/// too large near a lidar, where a ball of it can hold thousands of points). Ends: the radius grows
+/// centre's `k` nearest. A search task's first group (a fresh scratch) has no radius to start
+/// from: it starts from the block tree's typical radius over `FIRST_SEED_SHRINK` and doubles (one
+/// cloud-wide guess is far too large near a lidar, where a ball of it can hold thousands of points). Ends: the radius grows
 /// to infinity at worst, and that ball holds all of the more than `k` points.
 fn seeds_from_ball(blocks: &BlockTree, at: [f32; 3], k: usize, s: &mut Scratch) -> f32 {
     let (mut radius, growth) = match s.seed_radius {
