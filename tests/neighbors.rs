@@ -97,8 +97,12 @@ fn a_cloud_of_one_spot_and_far_queries_are_searched_exactly() {
     let mut rng = SplitMix64::new(9);
     let mut coords = rng.uniform_vec(3 * 2000, 0.0, 0.01);
     coords.extend([3.0e3, -2.0e3, 1.0e3]);
-    let clustered = CloudBatch::single(coords, 3);
+    let clustered = CloudBatch::single(coords.clone(), 3);
     assert_matches_brute_force(&clustered, &clustered, NeighborWindow::Knn { k: 16 });
+    // So far that squared distances overflow to infinity: the balls grow to an infinite radius.
+    coords.extend([1.0e30, 0.0, -1.0e30]);
+    let overflowing = CloudBatch::single(coords, 3);
+    assert_matches_brute_force(&overflowing, &overflowing, NeighborWindow::Knn { k: 16 });
 }
 
 #[test]

@@ -14,7 +14,8 @@ const LEAF: usize = 16;
 const FAN: usize = 8;
 
 /// Axis-aligned boxes, axis-major (`low[axis][box]`), padded with empty boxes (low `+inf`, high
-/// `-inf`: no ball reaches them) to a whole number of `FAN` groups.
+/// `-inf`, which the box test skips even for an infinite radius) to a whole number of `FAN`
+/// groups.
 struct Boxes {
     low: [Vec<f32>; 3],
     high: [Vec<f32>; 3],
@@ -22,7 +23,8 @@ struct Boxes {
 
 /// The support points of one cloud, ready for ball queries.
 pub(crate) struct BlockTree {
-    /// Coordinates in Morton order, axis-major `[3][padded]`, padded with `+inf` to whole leaves.
+    /// Coordinates in Morton order, axis-major `[3][padded]`, padded with NaN to whole leaves (a
+    /// NaN distance fails every compare, so padding is never found, whatever the radius).
     coords: [Vec<f32>; 3],
     /// Each sorted point's index in the cloud (`u32::MAX` for the padding).
     ids: Vec<u32>,
@@ -65,7 +67,7 @@ impl BlockTree {
         let padded = n.div_ceil(LEAF) * LEAF;
         let coords: [Vec<f32>; 3] = std::array::from_fn(|axis| {
             let mut values: Vec<f32> = ids.iter().map(|&i| if axis < D { points[i as usize][axis] } else { 0.0 }).collect();
-            values.resize(padded, f32::INFINITY);
+            values.resize(padded, f32::NAN);
             values
         });
         ids.resize(padded, u32::MAX);
@@ -169,7 +171,7 @@ impl BlockTree {
         let mut kept = found;
         for start in [leaf * LEAF, leaf * LEAF + 8] {
             // SAFETY: a leaf's 16 entries are in bounds of every axis and of `ids` (all padded
-            // to whole leaves; padded lanes sit at +inf and never pass the compare). Stores land
+            // to whole leaves; padded lanes are NaN and never pass the compare). Stores land
             // in `[kept, kept + 8)`, inside the LEAF entries reserved past `found`.
             unsafe {
                 let x = _mm256_loadu_ps(xs.as_ptr().add(start));
@@ -219,8 +221,9 @@ impl Boxes {
     }
 
     /// A bit per box of `first..first + FAN` that the ball reaches (squared distance from the
-    /// centre to the box at most `r2`). Never misses a box holding a point the leaf test keeps:
-    /// per axis the gap to the box is at most the gap to any point in it, also after rounding.
+    /// centre to the box at most `r2`; never an empty box). Never misses a box holding a point
+    /// the leaf test keeps: per axis the gap to the box is at most the gap to any point in it,
+    /// also after rounding (and an infinite gap only where the point's distance is infinite too).
     fn reached(&self, first: usize, centre: [f32; 3], r2: f32) -> u32 {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -238,7 +241,8 @@ impl Boxes {
                 let gap = (self.low[axis][first + b] - c).max(c - self.high[axis][first + b]).max(0.0);
                 distance += gap * gap;
             }
-            hits |= u32::from(distance <= r2) << b;
+            let holds_points = self.low[0][first + b] <= self.high[0][first + b];
+            hits |= u32::from(distance <= r2 && holds_points) << b;
         }
         hits
     }
@@ -249,6 +253,10 @@ impl Boxes {
         use std::arch::x86_64::*;
         let zero = _mm256_setzero_ps();
         let mut distance = zero;
+        // SAFETY: as below.
+        let holds_points = unsafe {
+            _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_loadu_ps(self.low[0].as_ptr().add(first)), _mm256_loadu_ps(self.high[0].as_ptr().add(first)))
+        };
         for (axis, &c) in centre.iter().enumerate() {
             // SAFETY: first + FAN <= count for every axis (whole padded groups).
             let gap = unsafe {
@@ -259,7 +267,7 @@ impl Boxes {
             };
             distance = _mm256_add_ps(distance, _mm256_mul_ps(gap, gap));
         }
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(distance, _mm256_set1_ps(r2))) as u32
+        _mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(distance, _mm256_set1_ps(r2)), holds_points)) as u32
     }
 }
 
@@ -310,7 +318,7 @@ mod tests {
                     0 => [0.0; 3],
                     len => points[(rng.next_u64() % len as u64) as usize],
                 };
-                for r2 in [0.0, 0.01, 0.5, 4.0, 1e4] {
+                for r2 in [0.0, 0.01, 0.5, 4.0, 1e4, f32::INFINITY] {
                     tree.within(centre, r2, &mut found);
                     assert_eq!(sorted_ids(&found), expected(&points, centre, r2), "n = {n}, r2 = {r2}");
                     for (i, &id) in found.ids.iter().enumerate() {
@@ -328,7 +336,7 @@ mod tests {
         let tree = BlockTree::build(&points);
         let (mut fast, mut scalar) = (BallPoints::default(), BallPoints::default());
         for leaf in 0..500usize.div_ceil(LEAF) {
-            for r2 in [0.0, 1.0, 30.0] {
+            for r2 in [0.0, 1.0, 30.0, f32::INFINITY] {
                 let centre = points[leaf * 7 % 500];
                 fast.clear();
                 scalar.clear();
@@ -339,7 +347,7 @@ mod tests {
         }
         for (level, boxes) in tree.levels.iter().enumerate() {
             for first in (0..boxes.count()).step_by(FAN) {
-                for r2 in [0.0, 2.0, 50.0] {
+                for r2 in [0.0, 2.0, 50.0, f32::INFINITY] {
                     let centre = points[first % 500];
                     assert_eq!(boxes.reached(first, centre, r2), boxes.reached_scalar(first, centre, r2), "level {level}");
                 }
