@@ -1,7 +1,9 @@
 //! The forward pass with AVX-512, for output widths `o = 16 * N` (N = 1, 2, 4), with the
-//! neighbour slots taken `E` at a time (`E * N = 16`): each row of `W1` is loaded once per
-//! block and multiplied into the kernel rows of all `E` slots, so a block runs 16 independent
-//! FMA chains with one load of `W1` per `E` of them. One slot at a time (the previous
+//! neighbour slots taken `E` at a time (`E * N` = 16, or 20 for blocks of 10 slots that tile
+//! rows of k = 50): each row of `W1` is loaded once per block and multiplied into the kernel
+//! rows of all `E` slots, so a block runs `E * N` independent FMA chains (at most 20
+//! accumulators, with the `W1` row and a broadcast within the 32 vector registers) with one
+//! load of `W1` per `E` of them. One slot at a time (the previous
 //! version) loaded a `W1` row for every FMA and was bound by loads, not by the FMAs.
 //!
 //! With ReLU, a block skips the hidden units that are zero in all of its slots (slots of one
@@ -69,7 +71,7 @@ unsafe fn activations<const H: usize>(activation: EdgeActivation, h: usize, a_i:
 }
 
 /// Forward over output rows `first..first + out.len() / o`; returns false (doing nothing) when
-/// `o != 16 * N`, `E * N != 16` or `H` is neither 0 (any `h`) nor `h`.
+/// `o != 16 * N`, `E * N > 20` or `H` is neither 0 (any `h`) nor `h`.
 ///
 /// # Shapes
 /// - out: `[rows, o]`, overwritten
@@ -83,7 +85,7 @@ pub(super) unsafe fn forward_blocked<const N: usize, const E: usize, const H: us
     out: &mut [f32],
 ) -> bool {
     let o = 16 * N;
-    if p.o != o || E * N != 16 || (H != 0 && H != p.h) {
+    if p.o != o || E * N > 20 || (H != 0 && H != p.h) {
         return false;
     }
     let h = if H > 0 { H } else { p.h };

@@ -188,8 +188,12 @@ fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
         let done = unsafe {
             use super::edge_avx512::forward_blocked;
             match (p.o, p.h) {
+                // Blocks of 10 slots when they tile a row (k = 50, the paper's and the inference
+                // benchmark's), so that no block spans two rows; 8 otherwise.
+                (32, 32) if p.k.is_multiple_of(10) => forward_blocked::<2, 10, 32>(p, first, out),
                 (32, 32) => forward_blocked::<2, 8, 32>(p, first, out),
                 (16, _) => forward_blocked::<1, 16, 0>(p, first, out),
+                (32, _) if p.k.is_multiple_of(10) => forward_blocked::<2, 10, 0>(p, first, out),
                 (32, _) => forward_blocked::<2, 8, 0>(p, first, out),
                 (64, _) => forward_blocked::<4, 4, 0>(p, first, out),
                 _ => false,
@@ -488,9 +492,10 @@ mod tests {
     #[test]
     fn forward_matches_when_slots_share_dead_units_and_rows_span_blocks() {
         // Every third hidden unit is dead for every slot (a very negative A column), the others
-        // mixed; k = 21 gives blocks inside one row and blocks across rows; some slots padded.
-        for &(o, h) in &[(32, 32), (16, 48), (64, 16)] {
-            let (m, n, k) = (40, 60, 21);
+        // mixed; k = 21 gives blocks inside one row and blocks across rows, k = 20 and 50 the
+        // AVX-512 blocks of 10 slots (o = 32); some slots padded.
+        for (&(o, h), k) in [(32, 32), (16, 48), (64, 16), (32, 48)].iter().flat_map(|case| [(case, 21), (case, 20), (case, 50)]) {
+            let (m, n) = (40, 60);
             let mut qa = values(m * h, 11);
             for (x, v) in qa.iter_mut().enumerate() {
                 if x % h % 3 == 0 {
@@ -518,7 +523,7 @@ mod tests {
             };
             let (fast, slow) = (edge_forward(&p), naive(&p));
             for (a, b) in fast.iter().zip(&slow) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h})");
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h}, k = {k})");
             }
         }
     }
