@@ -1,6 +1,6 @@
 //! The forward pass with AVX-512, for output widths `o = 16 * N` (N = 1, 2, 4), with the
 //! neighbour slots taken `E` at a time (`E * N` = 16, or 20 for blocks of 10 slots that tile
-//! rows of k = 50): each row of `W1` is loaded once per block and multiplied into the kernel
+//! rows of k a multiple of 10): each row of `W1` is loaded once per block and multiplied into the kernel
 //! rows of all `E` slots, so a block runs `E * N` independent FMA chains (at most 20
 //! accumulators, with the `W1` row and a broadcast within the 32 vector registers) with one
 //! load of `W1` per `E` of them. One slot at a time (the previous

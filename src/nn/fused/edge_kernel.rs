@@ -188,8 +188,9 @@ fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
         let done = unsafe {
             use super::edge_avx512::forward_blocked;
             match (p.o, p.h) {
-                // Blocks of 10 slots when they tile a row (k = 50, the paper's and the inference
-                // benchmark's), so that no block spans two rows; 8 otherwise.
+                // Blocks of 10 slots when they can tile a row (k a multiple of 10, as the paper's
+                // and the inference benchmark's k = 50): with no padded slot no block spans two
+                // rows (padded slots are skipped, so blocks then may; correct either way); 8 otherwise.
                 (32, 32) if p.k.is_multiple_of(10) => forward_blocked::<2, 10, 32>(p, first, out),
                 (32, 32) => forward_blocked::<2, 8, 32>(p, first, out),
                 (16, _) => forward_blocked::<1, 16, 0>(p, first, out),
@@ -493,8 +494,12 @@ mod tests {
     fn forward_matches_when_slots_share_dead_units_and_rows_span_blocks() {
         // Every third hidden unit is dead for every slot (a very negative A column), the others
         // mixed; k = 21 gives blocks inside one row and blocks across rows, k = 20 and 50 the
-        // AVX-512 blocks of 10 slots (o = 32); some slots padded.
-        for (&(o, h), k) in [(32, 32), (16, 48), (64, 16), (32, 48)].iter().flat_map(|case| [(case, 21), (case, 20), (case, 50)]) {
+        // AVX-512 blocks of 10 slots (o = 32). Per-slot weights pad some slots (so blocks of 10
+        // span rows too); one weight per row (one row of weight 0) gives blocks of 10 that tile
+        // every row, as in a KNN table.
+        let shapes = [(32, 32), (16, 48), (64, 16), (32, 48)];
+        let cases = shapes.iter().flat_map(|shape| [21, 20, 50].into_iter().flat_map(move |k| [(shape, k, false), (shape, k, true)]));
+        for (&(o, h), k, row_weights) in cases {
             let (m, n) = (40, 60);
             let mut qa = values(m * h, 11);
             for (x, v) in qa.iter_mut().enumerate() {
@@ -504,7 +509,10 @@ mod tests {
             }
             let (sb, pp, w1, b1) = (values(n * h, 12), values(n * o, 13), values(h * o, 14), values(o, 15));
             let indices: Vec<u32> = (0..m * k).map(|x| (x * 13 % n) as u32).collect();
-            let weights: Vec<f32> = (0..m * k).map(|x| if x % 17 == 5 { 0.0 } else { 0.5 + (x % 3) as f32 }).collect();
+            let weights: Vec<f32> = match row_weights {
+                false => (0..m * k).map(|x| if x % 17 == 5 { 0.0 } else { 0.5 + (x % 3) as f32 }).collect(),
+                true => (0..m).map(|i| if i == 7 { 0.0 } else { 0.02 * (1 + i % 3) as f32 }).collect(),
+            };
             let p = EdgeProblem {
                 query_terms: &qa,
                 support_terms: &sb,
@@ -513,7 +521,7 @@ mod tests {
                 b1: &b1,
                 indices: &indices,
                 weights: &weights,
-                row_weights: false,
+                row_weights,
                 activation: EdgeActivation::Relu,
                 m,
                 n,
@@ -523,7 +531,7 @@ mod tests {
             };
             let (fast, slow) = (edge_forward(&p), naive(&p));
             for (a, b) in fast.iter().zip(&slow) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h}, k = {k})");
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h}, k = {k}, row weights {row_weights})");
             }
         }
     }
