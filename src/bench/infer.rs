@@ -57,10 +57,9 @@ pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
     let cloud = CloudBatch::single(xyz.clone(), 3);
     let index = SupportIndex::build(&cloud)?;
     let found = index.query(&cloud, NeighborWindow::Knn { k: opts.neighbors })?;
-    let neighbors = NeighborTensors::new(&found, &device);
+    let neighbors = NeighborTensors::from_owned(found, &device);
     let _ = neighbors.indices.clone().slice([0..1, 0..1]).into_data();
     let knn_ms = elapsed_ms(t);
-    drop(found);
 
     let positions = Tensor::<2>::from_data(TensorData::new(xyz, [n, 3]), &device);
     let features = Tensor::<2>::from_data(TensorData::new(scan, [n, 4]), &device);

@@ -52,20 +52,20 @@ pub fn run_knn_bench(opts: &KnnBench) -> Result<serde_json::Value> {
         let t1 = Instant::now();
         let neighborhood = index.query(cloud, window)?;
         let t2 = Instant::now();
-        let tensors = NeighborTensors::new(&neighborhood, &device);
-        let _ = tensors.indices.clone().into_data();
+        let tensors = NeighborTensors::from_owned(neighborhood, &device);
+        let _ = tensors.indices.clone().slice([0..1, 0..1]).into_data();
         if rep > 0 {
             build.push((t1 - t0).as_secs_f64() * 1e3);
             query.push((t2 - t1).as_secs_f64() * 1e3);
             upload.push(elapsed_ms(t2));
         }
-        last = Some(neighborhood);
+        last = Some(tensors);
     }
-    let neighborhood = last.expect("at least one repetition");
+    let tensors = last.expect("at least one repetition");
     if let Some(dir) = &opts.dump {
         std::fs::create_dir_all(dir).map_err(|e| crate::PccnError::io(dir, e))?;
-        let indices: Vec<i64> = neighborhood.indices.iter().map(|&i| i as i64).collect();
-        write_npy_i64(&dir.join("neighbors.npy"), &[neighborhood.queries, neighborhood.k], &indices)?;
+        let indices = tensors.indices.clone().into_data().convert::<i64>().try_to_vec::<i64>().expect("converted to i64");
+        write_npy_i64(&dir.join("neighbors.npy"), &tensors.dims(), &indices)?;
     }
     let (build_ms, query_ms) = (median_ms(build), median_ms(query));
     Ok(json!({

@@ -59,7 +59,7 @@ pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> 
 
     let device = opts.device.try_autodiff_device()?;
     device.seed(opts.seed);
-    let neighbors = NeighborTensors::new(&found, &device);
+    let neighbors = NeighborTensors::from_owned(found, &device);
     let positions = Tensor::<2>::from_data(TensorData::new(coords, [n, 3]), &device);
     let features = Tensor::<2>::from_data(TensorData::new(features, [n, c]), &device);
     let mut rng = SplitMix64::new(opts.seed ^ 0x1abe1);

@@ -60,8 +60,8 @@ impl FlowBatch {
             source: Tensor::from_data(TensorData::new(source, [n, 3]), device),
             target: Tensor::from_data(TensorData::new(target, [m, 3]), device),
             flow: Tensor::from_data(TensorData::new(flow, [n, 3]), device),
-            source_neighbors: NeighborTensors::new(&merge(&own), device),
-            cross_neighbors: NeighborTensors::new(&merge(&cross), device),
+            source_neighbors: NeighborTensors::from_owned(merge(&own), device),
+            cross_neighbors: NeighborTensors::from_owned(merge(&cross), device),
             voxels,
             offsets,
         }

@@ -109,7 +109,7 @@ impl SegmentationBatch {
             positions: Tensor::from_data(TensorData::new(positions, [n, 3]), device),
             features: Tensor::from_data(TensorData::new(features, [n, feature_dim]), device),
             labels: Tensor::from_data(TensorData::new(labels, [n]), device),
-            neighbors: NeighborTensors::new(&merged, device),
+            neighbors: NeighborTensors::from_owned(merged, device),
             offsets,
             voxels: None,
         }

@@ -22,15 +22,28 @@ pub struct NeighborTensors {
 impl NeighborTensors {
     /// Uploads `neighborhood` to `device`.
     pub fn new(neighborhood: &Neighborhood, device: &Device) -> Self {
-        let [m, k] = [neighborhood.queries, neighborhood.k];
         // Converted in parallel: a lidar frame has millions of slots. As i32, the default int
         // type of flex and wgpu, so that those upload the table without another conversion.
         let indices: Vec<i32> = neighborhood.indices.par_iter().map(|&i| i32::try_from(i).expect("support index beyond i32")).collect();
+        Self::upload(indices, &neighborhood.valid, [neighborhood.queries, neighborhood.k], device)
+    }
+
+    /// Uploads `neighborhood` to `device`, its index buffer reused as the `i32` table: no second
+    /// `[m, k]` buffer on the host (a fresh 25 MB one for a lidar frame at k = 50, whose page
+    /// faults cost more than the conversion).
+    pub fn from_owned(mut neighborhood: Neighborhood, device: &Device) -> Self {
+        let indices = into_i32(std::mem::take(&mut neighborhood.indices));
+        Self::upload(indices, &neighborhood.valid, [neighborhood.queries, neighborhood.k], device)
+    }
+
+    /// The tensors of an `[m, k]` table: `indices` (as i32) and which slots are `valid`.
+    fn upload(indices: Vec<i32>, valid: &[bool], [m, k]: [usize; 2], device: &Device) -> Self {
         let indices = Tensor::<2, Int>::from_data(TensorData::new(indices, [m, k]), device);
-        let inverse_count: Vec<f32> = (0..m).into_par_iter().map(|i| 1.0 / neighborhood.valid_count(i).max(1) as f32).collect();
+        let inverse_count: Vec<f32> =
+            (0..m).into_par_iter().map(|i| 1.0 / valid[i * k..(i + 1) * k].iter().filter(|v| **v).count().max(1) as f32).collect();
         let inverse_count = Tensor::<2>::from_data(TensorData::new(inverse_count, [m, 1]), device);
-        let mask = (!neighborhood.valid.par_iter().all(|v| *v)).then(|| {
-            let mask: Vec<f32> = neighborhood.valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+        let mask = (!valid.par_iter().all(|v| *v)).then(|| {
+            let mask: Vec<f32> = valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
             Tensor::<2>::from_data(TensorData::new(mask, [m, k]), device)
         });
         NeighborTensors { indices, mask, inverse_count }
@@ -59,5 +72,42 @@ impl NeighborTensors {
         let [_, c] = values.dims();
         let index = self.indices.clone().reshape([m * k, 1]).expand([m * k, c]);
         values.gather(0, index)
+    }
+}
+
+/// The same values as `i32`, in the same allocation.
+///
+/// # Panics
+/// When an index does not fit in `i32`.
+fn into_i32(indices: Vec<u32>) -> Vec<i32> {
+    assert!(indices.par_iter().all(|&i| i <= i32::MAX as u32), "support index beyond i32");
+    let mut indices = std::mem::ManuallyDrop::new(indices);
+    // SAFETY: the buffer is the vector's own (not dropped, by ManuallyDrop); u32 and i32 have the
+    // same size and alignment, and every value checked above means the same as an i32.
+    unsafe { Vec::from_raw_parts(indices.as_mut_ptr() as *mut i32, indices.len(), indices.capacity()) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_owned_neighbourhood_uploads_the_same_tensors() {
+        let device = Device::flex();
+        let neighborhood =
+            Neighborhood { indices: vec![2, 0, 1, 1, 0, 2], valid: vec![true, true, false, true, true, true], queries: 3, k: 2 };
+        let (borrowed, owned) = (NeighborTensors::new(&neighborhood, &device), NeighborTensors::from_owned(neighborhood, &device));
+        let ints = |t: &Tensor<2, Int>| t.clone().into_data().convert::<i64>().try_to_vec::<i64>().unwrap();
+        let floats = |t: &Tensor<2>| t.clone().into_data().convert::<f32>().try_to_vec::<f32>().unwrap();
+        assert_eq!(ints(&owned.indices), [2, 0, 1, 1, 0, 2]);
+        assert_eq!(ints(&owned.indices), ints(&borrowed.indices));
+        assert_eq!(floats(&owned.inverse_count), [0.5, 1.0, 0.5]);
+        assert_eq!(floats(owned.mask.as_ref().unwrap()), floats(borrowed.mask.as_ref().unwrap()));
+    }
+
+    #[test]
+    #[should_panic(expected = "beyond i32")]
+    fn an_index_beyond_i32_is_refused() {
+        into_i32(vec![0, 1 << 31]);
     }
 }
