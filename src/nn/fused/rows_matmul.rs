@@ -71,26 +71,22 @@ fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
     if o == 0 || d == 0 {
         return vec![0.0f32; n * o];
     }
-    // Each task zeroes its own block just before filling it (in cache, on its own core) rather
-    // than one thread zeroing the whole output first.
+    // Each task writes its own block (in cache, on its own core): the AVX2 code stores every
+    // value, the plain loop adds into a block it zeroes first.
     let mut out = Vec::with_capacity(n * o);
     out.spare_capacity_mut()[..n * o].par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, block)| {
-        for value in block.iter_mut() {
-            value.write(0.0);
-        }
-        // SAFETY: every element of the block was just written.
-        let rows = unsafe { &mut *(block as *mut [std::mem::MaybeUninit<f32>] as *mut [f32]) };
         let first = task * ROWS_PER_TASK;
-        let x_rows = &x[first * d..(first + rows.len() / o) * d];
+        let x_rows = &x[first * d..(first + block.len() / o) * d];
         #[cfg(target_arch = "x86_64")]
         if super::edge_simd::available() {
-            // SAFETY: AVX2 and FMA are present; `rows_block_avx2` checks the shapes it reads.
+            // SAFETY: AVX2 and FMA are present; `rows_block_avx2` checks the shapes it reads and
+            // writes every value of the block when it returns true.
             let done = unsafe {
                 match o {
-                    8 => rows_block_avx2::<1>(x_rows, w, d, rows),
-                    16 => rows_block_avx2::<2>(x_rows, w, d, rows),
-                    24 => rows_block_avx2::<3>(x_rows, w, d, rows),
-                    32 => rows_block_avx2::<4>(x_rows, w, d, rows),
+                    8 => rows_block_avx2::<1>(x_rows, w, d, block),
+                    16 => rows_block_avx2::<2>(x_rows, w, d, block),
+                    24 => rows_block_avx2::<3>(x_rows, w, d, block),
+                    32 => rows_block_avx2::<4>(x_rows, w, d, block),
                     _ => false,
                 }
             };
@@ -98,6 +94,11 @@ fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
                 return;
             }
         }
+        for value in block.iter_mut() {
+            value.write(0.0);
+        }
+        // SAFETY: every element of the block was just written.
+        let rows = unsafe { &mut *(block as *mut [std::mem::MaybeUninit<f32>] as *mut [f32]) };
         rows_block(x_rows, w, d, o, rows);
     });
     // SAFETY: the blocks cover all n o elements, and every block was written above.
@@ -117,13 +118,13 @@ fn rows_block(x: &[f32], w: &[f32], d: usize, o: usize, out: &mut [f32]) {
     }
 }
 
-/// [`rows_block`] for `o = 8 N`, writing `x W` (the block starts zeroed): a row's `o` sums stay
-/// in `N` registers over the `d` terms (the plain loop loads and stores them once per term),
-/// one fused multiply-add per term and register. Returns `false` (nothing written) when the
-/// slices do not have these shapes.
+/// `x W` into a block of rows for `o = 8 N`, every value written (the block need not be
+/// initialised): a row's `o` sums stay in `N` registers over the `d` terms (the plain loop loads
+/// and stores them once per term), one fused multiply-add per term and register. Returns
+/// `false` (nothing written) when the slices do not have these shapes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &mut [f32]) -> bool {
+unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &mut [std::mem::MaybeUninit<f32>]) -> bool {
     use std::arch::x86_64::*;
     let o = 8 * N;
     if !out.len().is_multiple_of(o) || x.len() != out.len() / o * d || w.len() < d * o {
@@ -139,8 +140,8 @@ unsafe fn rows_block_avx2<const N: usize>(x: &[f32], w: &[f32], d: usize, out: &
             }
         }
         for (l, sum) in acc.iter().enumerate() {
-            // SAFETY: 8 l + 8 <= o, the row's length.
-            unsafe { _mm256_storeu_ps(out_row.as_mut_ptr().add(8 * l), *sum) };
+            // SAFETY: 8 l + 8 <= o, the row's length (MaybeUninit<f32> has f32's layout).
+            unsafe { _mm256_storeu_ps((out_row.as_mut_ptr() as *mut f32).add(8 * l), *sum) };
         }
     }
     true
