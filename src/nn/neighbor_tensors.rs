@@ -29,8 +29,7 @@ impl NeighborTensors {
     }
 
     /// Uploads `neighborhood` to `device`, its index buffer reused as the `i32` table: no second
-    /// `[m, k]` buffer on the host (a fresh 25 MB one for a lidar frame at k = 50, whose page
-    /// faults cost more than the conversion).
+    /// `[m, k]` buffer on the host (25 MB for a lidar frame at k = 50).
     pub fn from_owned(mut neighborhood: Neighborhood, device: &Device) -> Self {
         let indices = into_i32(std::mem::take(&mut neighborhood.indices));
         Self::upload(indices, &neighborhood.valid, [neighborhood.queries, neighborhood.k], device)
