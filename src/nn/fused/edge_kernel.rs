@@ -18,10 +18,13 @@
 //!
 //! The loops run in explicit SIMD for output widths of 8, 16, 32 or 64: the forward pass with
 //! AVX-512 where the CPU has it (`edge_avx512`, slots in register blocks; `PCCN_NO_AVX512=1`
-//! turns it off), AVX2 + FMA otherwise and for the backward pass (`edge_simd`); portable scalar
-//! loops for any other width or CPU.
+//! turns it off), AVX2 + FMA otherwise and for the backward pass (`edge_simd`; its ReLU forward
+//! evaluates the units live in most slots through their complement, `flipped_units`); portable
+//! scalar loops for any other width or CPU.
 
 use rayon::prelude::*;
+
+use super::flipped_units::FlippedUnits;
 
 /// Output points per rayon task in the forward pass.
 const ROWS_PER_TASK: usize = 64;
@@ -110,9 +113,10 @@ pub fn edge_forward(p: &EdgeProblem) -> Vec<f32> {
     if p.o == 0 {
         return out;
     }
+    let flip = if paired_avx2_forward(p) && !flipped_units_disabled() { FlippedUnits::choose(p) } else { None };
     out.par_chunks_mut(ROWS_PER_TASK * p.o).enumerate().for_each(|(chunk, rows)| {
         let first = chunk * ROWS_PER_TASK;
-        dispatch_forward(p, first, rows);
+        dispatch_forward(p, flip.as_ref(), first, rows);
     });
     out
 }
@@ -181,7 +185,26 @@ fn avx512_disabled() -> bool {
     *DISABLED.get_or_init(|| std::env::var_os("PCCN_NO_AVX512").is_some())
 }
 
-fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+/// `PCCN_NO_FLIPPED_UNITS=1` (read once) evaluates every hidden unit directly in the paired
+/// AVX2 kernel ([`FlippedUnits`]), to compare.
+fn flipped_units_disabled() -> bool {
+    static DISABLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DISABLED.get_or_init(|| std::env::var_os("PCCN_NO_FLIPPED_UNITS").is_some())
+}
+
+/// Whether the forward pass runs the paired AVX2 kernel (no AVX-512, ReLU, `h <= 64`, `o` = 8,
+/// 16 or 32): the kernel that evaluates flipped units ([`FlippedUnits`]).
+fn paired_avx2_forward(p: &EdgeProblem) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if (avx512_disabled() || !super::edge_avx512::available()) && super::edge_simd::available() {
+        return p.activation == EdgeActivation::Relu && p.h <= 64 && matches!(p.o, 8 | 16 | 32);
+    }
+    false
+}
+
+/// The forward pass over output rows `first..`, with `flip` (chosen for `p`) honoured by the
+/// paired AVX2 kernel (no other kernel is given one).
+fn dispatch_forward(p: &EdgeProblem, flip: Option<&FlippedUnits>, first: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if super::edge_avx512::available() && !avx512_disabled() {
         // SAFETY: the CPU has AVX-512F.
@@ -210,9 +233,9 @@ fn dispatch_forward(p: &EdgeProblem, first: usize, out: &mut [f32]) {
         let done = unsafe {
             use super::edge_simd::{forward, forward_paired};
             match p.o {
-                8 => forward_paired::<1>(p, first, out) || forward::<1>(p, first, out),
-                16 => forward_paired::<2>(p, first, out) || forward::<2>(p, first, out),
-                32 => forward_paired::<4>(p, first, out) || forward::<4>(p, first, out),
+                8 => forward_paired::<1>(p, flip, first, out) || forward::<1>(p, first, out),
+                16 => forward_paired::<2>(p, flip, first, out) || forward::<2>(p, first, out),
+                32 => forward_paired::<4>(p, flip, first, out) || forward::<4>(p, first, out),
                 64 => forward::<8>(p, first, out),
                 _ => false,
             }
@@ -491,8 +514,9 @@ mod tests {
     }
 
     #[test]
-    fn forward_matches_when_slots_share_dead_units_and_rows_span_blocks() {
-        // Every third hidden unit is dead for every slot (a very negative A column), the others
+    fn forward_matches_when_slots_share_dead_or_live_units_and_rows_span_blocks() {
+        // Every third hidden unit is dead for every slot (a very negative A column), every third
+        // live for every slot (a very positive one: flipped, on CPUs with AVX2 but not AVX-512), the others
         // mixed; k = 21 gives blocks inside one row and blocks across rows, k = 20 and 50 the
         // AVX-512 blocks of 10 slots (o = 32). Per-slot weights pad some slots (so blocks of 10
         // span rows too); one weight per row (one row of weight 0) gives blocks of 10 that tile
@@ -503,8 +527,10 @@ mod tests {
             let (m, n) = (40, 60);
             let mut qa = values(m * h, 11);
             for (x, v) in qa.iter_mut().enumerate() {
-                if x % h % 3 == 0 {
-                    *v -= 5.0;
+                match x % h % 3 {
+                    0 => *v -= 5.0,
+                    1 => *v += 5.0,
+                    _ => {}
                 }
             }
             let (sb, pp, w1, b1) = (values(n * h, 12), values(n * o, 13), values(h * o, 14), values(o, 15));
@@ -529,9 +555,37 @@ mod tests {
                 h,
                 o,
             };
-            let (fast, slow) = (edge_forward(&p), naive(&p));
-            for (a, b) in fast.iter().zip(&slow) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{a} vs {b} (o = {o}, h = {h}, k = {k}, row weights {row_weights})");
+            // The units live everywhere are flipped, the dead ones not (the mixed ones as the
+            // sample finds them).
+            let units = |rest: usize| (0..h).filter(|t| t % 3 == rest).fold(0u64, |mask, t| mask | 1 << t);
+            let flip = FlippedUnits::choose(&p).expect("units live in every slot");
+            assert_eq!((flip.mask() & units(1), flip.mask() & units(0)), (units(1), 0));
+            let slow = naive(&p);
+            let mut results = vec![("dispatched", edge_forward(&p))];
+            // The paired AVX2 kernel with and without the flipped units, whatever this CPU's
+            // dispatch picks.
+            #[cfg(target_arch = "x86_64")]
+            if crate::nn::fused::edge_simd::available() && o <= 32 {
+                for (what, flip) in [("paired", None), ("paired, flipped units", Some(&flip))] {
+                    let mut out = vec![0.0; m * o];
+                    // SAFETY: the CPU has AVX2 and FMA; p passed its checks in edge_forward.
+                    let done = unsafe {
+                        match o {
+                            16 => crate::nn::fused::edge_simd::forward_paired::<2>(&p, flip, 0, &mut out),
+                            _ => crate::nn::fused::edge_simd::forward_paired::<4>(&p, flip, 0, &mut out),
+                        }
+                    };
+                    assert!(done);
+                    results.push((what, out));
+                }
+            }
+            for (what, fast) in results {
+                for (a, b) in fast.iter().zip(&slow) {
+                    assert!(
+                        (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+                        "{what}: {a} vs {b} (o = {o}, h = {h}, k = {k}, row weights {row_weights})"
+                    );
+                }
             }
         }
     }
@@ -641,7 +695,7 @@ mod timing {
             let mut cpu = f64::INFINITY;
             for _ in 0..5 {
                 let start = thread_cpu_ns();
-                dispatch_forward(&p, 0, &mut one);
+                dispatch_forward(&p, None, 0, &mut one);
                 cpu = cpu.min((thread_cpu_ns() - start) / (m * k) as f64);
             }
             let mut fwd = f64::INFINITY;

@@ -7,11 +7,15 @@
 //! on a Morton-ordered cloud, o = h = 32, K = 32), and a packed index list in place of the mask
 //! (a permutation-table load per 8 units) made inference's forward kernel about 1.2x slower.
 //! A single slot (the last of a row, or `h > 64`) still packs its live units into a list.
+//! The forward pass takes the units live in most slots through their complement
+//! (`flipped_units`): a unit live in both slots of a pair is then skipped like a dead one, its
+//! linear part coming from per-point terms.
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem, activate};
+use super::flipped_units::FlippedUnits;
 use crate::left_pack::LEFT_PACK;
 
 /// Whether this CPU can run the functions here.
@@ -264,20 +268,27 @@ unsafe fn add_slot<const N: usize>(
 
 /// Forward over rows `first..` for ReLU kernels, two live slots of a row at a time: each
 /// loaded `W1` row is multiplied into both slots' kernel rows, and the hidden units dead in
-/// both slots are skipped (a bit mask of the units live in either, walked bit by bit). Returns
+/// both slots are skipped (a bit mask of the units live in either, walked bit by bit), with the
+/// units of `flip` (chosen for `p`) evaluated through their complement. Returns
 /// false (doing nothing) unless `o = 8 * N` with `N <= 4` (two kernel rows, a `W1` row and two
 /// broadcasts fit the 16 vector registers), `h <= 64` (one mask word) and ReLU.
 ///
 /// # Safety
 /// As [`forward`].
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usize, out: &mut [f32]) -> bool {
+pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, flip: Option<&FlippedUnits>, first: usize, out: &mut [f32]) -> bool {
     let o = 8 * N;
     if p.o != o || N > 4 || p.h > 64 || p.activation != EdgeActivation::Relu {
         return false;
     }
     // SAFETY: as this function's.
-    unsafe { if p.row_weights { forward_paired_rows::<N, true>(p, first, out) } else { forward_paired_rows::<N, false>(p, first, out) } }
+    unsafe {
+        if p.row_weights {
+            forward_paired_rows::<N, true>(p, flip, first, out)
+        } else {
+            forward_paired_rows::<N, false>(p, flip, first, out)
+        }
+    }
     true
 }
 
@@ -288,12 +299,28 @@ pub(super) unsafe fn forward_paired<const N: usize>(p: &EdgeProblem, first: usiz
 /// As [`forward`]; `p` passed [`forward_paired`]'s checks.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeProblem, first: usize, out: &mut [f32]) {
+unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(
+    p: &EdgeProblem,
+    flip: Option<&FlippedUnits>,
+    first: usize,
+    out: &mut [f32],
+) {
     let o = 8 * N;
     let (h, k) = (p.h, p.k);
     let mut act = vec![0.0f32; h];
     let (mut act0, mut act1) = (vec![0.0f32; h], vec![0.0f32; h]);
     let mut live = vec![0u32; h + 8];
+    // With flipped units: their sign bits, `Q` of this task's rows `[rows, o]`, and `R`.
+    let no_signs = vec![0u32; h];
+    let signs = flip.map_or(&no_signs[..], |f| &f.sign_bits[..]);
+    let query_linear = flip.map(|f| f.query_linear(p, first, out.len() / o));
+    let linear = flip.zip(query_linear.as_deref()).map(|(f, q)| (q, &f.support_linear[..]));
+    let mut prefetched = vec![p.support_terms.as_ptr(), p.projected.as_ptr()];
+    let mut widths = vec![h, o];
+    if let Some(f) = flip {
+        prefetched.push(f.support_linear.as_ptr());
+        widths.push(o);
+    }
     for (r, out_row) in out.chunks_exact_mut(o).enumerate() {
         let i = first + r;
         let mut acc = [_mm256_setzero_ps(); N];
@@ -306,7 +333,7 @@ unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeP
         // A live slot waiting for a partner: (support point, weight).
         let mut waiting: Option<(usize, f32)> = None;
         for s in 0..k {
-            prefetch_slot(p, i * k + s, &[p.support_terms.as_ptr(), p.projected.as_ptr()], &[h, o]);
+            prefetch_slot(p, i * k + s, &prefetched, &widths);
             // With row weights the constant 1.0 folds the multiplies below away.
             let w = if ROW_WEIGHTS { 1.0 } else { p.weight(i, s) };
             if w == 0.0 {
@@ -317,8 +344,9 @@ unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeP
                 waiting = Some((j, w));
                 continue;
             };
-            let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [&mut act0, &mut act1], None) };
-            let [g0, g1] = unsafe { kernel_rows_masked::<N>(p, [&act0, &act1], live_units) };
+            let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [&mut act0, &mut act1], None, signs) };
+            let start = unsafe { kernel_row_starts::<N>(p, linear, r, [j0, j]) };
+            let [g0, g1] = unsafe { kernel_rows_masked::<N>(p, start, [&act0, &act1], live_units) };
             let (p0, p1) = unsafe { (load::<N>(p.projected.as_ptr().add(j0 * o)), load::<N>(p.projected.as_ptr().add(j * o))) };
             let (wv0, wv1) = (_mm256_set1_ps(w0), _mm256_set1_ps(w));
             for l in 0..N {
@@ -326,8 +354,19 @@ unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeP
                 acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv1, g1[l]), p1[l], acc[l]);
             }
         }
-        if let Some((j, w)) = waiting {
-            unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) };
+        match waiting {
+            // With flipped units the last slot goes through the pair code too, paired with itself.
+            Some((j, w)) if linear.is_some() => unsafe {
+                let live_units = pair_activation_mask(p, a_i, [j, j], [&mut act0, &mut act1], None, signs);
+                let start = kernel_row_starts::<N>(p, linear, r, [j, j]);
+                let [g0, _] = kernel_rows_masked::<N>(p, start, [&act0, &act1], live_units);
+                let (p0, wv) = (load::<N>(p.projected.as_ptr().add(j * o)), _mm256_set1_ps(w));
+                for l in 0..N {
+                    acc[l] = _mm256_fmadd_ps(_mm256_mul_ps(wv, g0[l]), p0[l], acc[l]);
+                }
+            },
+            Some((j, w)) => unsafe { add_slot::<N>(p, a_i, j, w, &mut act, &mut live, &mut acc) },
+            None => {}
         }
         if ROW_WEIGHTS {
             let scale = _mm256_set1_ps(row_weight);
@@ -337,9 +376,10 @@ unsafe fn forward_paired_rows<const N: usize, const ROW_WEIGHTS: bool>(p: &EdgeP
     }
 }
 
-/// ReLU activations of two slots of row `a_i` with support points `j = [j0, j1]` into `acts`
-/// (each `[h]`, `h <= 64`), and with `derivs` their derivatives (1 where positive, else 0);
-/// returns the bit mask of the units live in either (bit `t`: unit `t`).
+/// ReLU activations `relu((A_i - B_j) ^ signs)` of two slots of row `a_i` with support points
+/// `j = [j0, j1]` into `acts` (each `[h]`, `h <= 64`; `signs` `[h]` holds the sign bits of the
+/// flipped units, zeros for none), and with `derivs` their derivatives (1 where positive, else
+/// 0); returns the bit mask of the units live in either (bit `t`: unit `t`).
 ///
 /// # Safety
 /// AVX2 must be enabled in the caller (it is inlined there).
@@ -350,9 +390,10 @@ unsafe fn pair_activation_mask(
     j: [usize; 2],
     acts: [&mut [f32]; 2],
     mut derivs: Option<[&mut [f32]; 2]>,
+    signs: &[u32],
 ) -> u64 {
     let h = p.h;
-    assert!(h <= 64 && a_i.len() >= h, "one mask word holds at most 64 units");
+    assert!(h <= 64 && a_i.len() >= h && signs.len() >= h, "one mask word holds at most 64 units");
     let (b0, b1) = (&p.support_terms[j[0] * h..(j[0] + 1) * h], &p.support_terms[j[1] * h..(j[1] + 1) * h]);
     let [act0, act1] = acts;
     let (act0, act1) = (&mut act0[..h], &mut act1[..h]);
@@ -365,8 +406,9 @@ unsafe fn pair_activation_mask(
     for v in 0..h / 8 {
         unsafe {
             let a = _mm256_loadu_ps(a_i.as_ptr().add(8 * v));
-            let x0 = _mm256_max_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b0.as_ptr().add(8 * v))), zero);
-            let x1 = _mm256_max_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b1.as_ptr().add(8 * v))), zero);
+            let sign = _mm256_castsi256_ps(_mm256_loadu_si256(signs.as_ptr().add(8 * v) as *const __m256i));
+            let x0 = _mm256_max_ps(_mm256_xor_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b0.as_ptr().add(8 * v))), sign), zero);
+            let x1 = _mm256_max_ps(_mm256_xor_ps(_mm256_sub_ps(a, _mm256_loadu_ps(b1.as_ptr().add(8 * v))), sign), zero);
             _mm256_storeu_ps(act0.as_mut_ptr().add(8 * v), x0);
             _mm256_storeu_ps(act1.as_mut_ptr().add(8 * v), x1);
             if let Some([d0, d1]) = &mut derivs {
@@ -379,8 +421,8 @@ unsafe fn pair_activation_mask(
         }
     }
     for t in 8 * (h / 8)..h {
-        act0[t] = (a_i[t] - b0[t]).max(0.0);
-        act1[t] = (a_i[t] - b1[t]).max(0.0);
+        act0[t] = f32::from_bits((a_i[t] - b0[t]).to_bits() ^ signs[t]).max(0.0);
+        act1[t] = f32::from_bits((a_i[t] - b1[t]).to_bits() ^ signs[t]).max(0.0);
         if let Some([d0, d1]) = &mut derivs {
             d0[t] = if act0[t] > 0.0 { 1.0 } else { 0.0 };
             d1[t] = if act1[t] > 0.0 { 1.0 } else { 0.0 };
@@ -390,18 +432,52 @@ unsafe fn pair_activation_mask(
     mask
 }
 
-/// The kernel rows `b1 + act_e W1` of the two slots with activations `acts` (each `[h]`), over
-/// the units whose bits are set in `live_units`: one load of each `W1` row for both.
+/// Where the two kernel rows of a pair start: `b1`, or with flipped units `Q_r - R_j` for the
+/// task's row `r` and each support point `j` (`linear` = (`Q` `[rows, o]`, `R` `[n, o]`)).
+///
+/// # Safety
+/// AVX2 must be enabled in the caller (it is inlined there).
+#[inline(always)]
+unsafe fn kernel_row_starts<const N: usize>(
+    p: &EdgeProblem,
+    linear: Option<(&[f32], &[f32])>,
+    r: usize,
+    j: [usize; 2],
+) -> [[__m256; N]; 2] {
+    let o = 8 * N;
+    match linear {
+        None => {
+            let bias = unsafe { load::<N>(p.b1.as_ptr()) };
+            [bias, bias]
+        }
+        Some((q, support)) => {
+            let q_r = &q[r * o..(r + 1) * o];
+            let (r0, r1) = (&support[j[0] * o..(j[0] + 1) * o], &support[j[1] * o..(j[1] + 1) * o]);
+            // SAFETY: each slice has o = 8 N floats.
+            unsafe {
+                let (q_r, r0, r1) = (load::<N>(q_r.as_ptr()), load::<N>(r0.as_ptr()), load::<N>(r1.as_ptr()));
+                [std::array::from_fn(|l| _mm256_sub_ps(q_r[l], r0[l])), std::array::from_fn(|l| _mm256_sub_ps(q_r[l], r1[l]))]
+            }
+        }
+    }
+}
+
+/// The kernel rows `start_e + act_e W1` of the two slots with activations `acts` (each `[h]`),
+/// over the units whose bits are set in `live_units`: one load of each `W1` row for both.
 ///
 /// # Safety
 /// AVX2 and FMA must be enabled in the caller (it is inlined there); bits only below `h`.
 #[inline(always)]
-unsafe fn kernel_rows_masked<const N: usize>(p: &EdgeProblem, acts: [&[f32]; 2], live_units: u64) -> [[__m256; N]; 2] {
+unsafe fn kernel_rows_masked<const N: usize>(
+    p: &EdgeProblem,
+    start: [[__m256; N]; 2],
+    acts: [&[f32]; 2],
+    live_units: u64,
+) -> [[__m256; N]; 2] {
     let o = 8 * N;
     assert!(acts[0].len() >= p.h && acts[1].len() >= p.h && p.h <= 64, "activation buffers too short");
     debug_assert!(p.h == 64 || live_units >> p.h == 0);
-    let bias = unsafe { load::<N>(p.b1.as_ptr()) };
-    let mut g = [bias, bias];
+    let mut g = start;
     let (w1, act0, act1) = (p.w1.as_ptr(), acts[0].as_ptr(), acts[1].as_ptr());
     let mut rest = live_units;
     while rest != 0 {
@@ -496,6 +572,7 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
     let mut acts = vec![0.0f32; k * h];
     let mut derivs = vec![0.0f32; k * h];
     let mut live = vec![0u32; h + 8];
+    let no_signs = vec![0u32; h];
     let mut dgs = vec![0.0f32; k * o];
     // SAFETY (the intrinsics): this function is inlined into one compiled with AVX2 and FMA.
     let mut d_b1_acc = [unsafe { _mm256_setzero_ps() }; N];
@@ -528,8 +605,10 @@ unsafe fn backward_rows<const N: usize, const M: usize, const E: usize>(
                 let ((acts_lo, acts_hi), (derivs_lo, derivs_hi)) = (acts.split_at_mut(s * h), derivs.split_at_mut(s * h));
                 let (act0, act1) = (&mut acts_lo[s0 * h..(s0 + 1) * h], &mut acts_hi[..h]);
                 let slot_derivs = [&mut derivs_lo[s0 * h..(s0 + 1) * h], &mut derivs_hi[..h]];
-                let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [act0, act1], Some(slot_derivs)) };
-                let [g0, g1] = unsafe { kernel_rows_masked::<N>(p, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], live_units) };
+                let live_units = unsafe { pair_activation_mask(p, a_i, [j0, j], [act0, act1], Some(slot_derivs), &no_signs) };
+                let start = unsafe { kernel_row_starts::<N>(p, None, 0, [j0, j]) };
+                let [g0, g1] =
+                    unsafe { kernel_rows_masked::<N>(p, start, [&acts[s0 * h..(s0 + 1) * h], &acts[s * h..(s + 1) * h]], live_units) };
                 let w0 = p.weight(i, s0);
                 unsafe { slot_output_gradients::<N>(p, j0, w0, &g0, &go, d_projected, &mut dgs[s0 * o..(s0 + 1) * o], &mut d_b1_acc) };
                 unsafe { slot_output_gradients::<N>(p, j, w, &g1, &go, d_projected, &mut dgs[s * o..(s + 1) * o], &mut d_b1_acc) };

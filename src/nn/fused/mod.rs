@@ -15,6 +15,7 @@ mod edge_avx512;
 mod edge_kernel;
 mod edge_simd;
 mod extension;
+mod flipped_units;
 mod fused_conv;
 mod rows_matmul;
 

@@ -67,7 +67,7 @@ impl RowsMatmulBackend for Flex {
 }
 
 /// `x W` on the host, `x` `[n, d]` and `w` `[d, o]` row-major.
-fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
+pub(super) fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> Vec<f32> {
     if o == 0 || d == 0 {
         return vec![0.0f32; n * o];
     }
