@@ -18,8 +18,9 @@
 //! The units flipped are those live in more than half of a sample of the call's slots. The
 //! identity is exact; only the rounding differs (`Q_i - R_j` cancels as `A_i - B_j` already
 //! does). The cost is the table `R` (`[n, o]`, as large as `P`) and one more support row read
-//! per slot. The AVX-512 kernel does not use it: there the multiply-adds it saves were hidden
-//! behind the gathers of support rows, and the extra row made it no quicker (BENCHMARKS.md).
+//! per slot. The AVX-512 kernel does not use it: it measured no quicker there (BENCHMARKS.md);
+//! by our reading the multiply-adds it saves were hidden behind the gathers of support rows,
+//! to which the extra row adds.
 //! `PCCN_NO_FLIPPED_UNITS=1` turns it off, to compare.
 
 use super::edge_kernel::{EdgeActivation, EdgeProblem};
