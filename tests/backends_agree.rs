@@ -86,11 +86,12 @@ fn backends_agree_beyond_65536_neighbour_entries() {
     check_agreement(points, NeighborWindow::Knn { k }, KernelForm::Separable, 16, 16);
 }
 
-/// The long-axis helpers behind the layer and the pooling: values and gradients over 100,000
-/// rows (where wgpu's own `sum_dim` / `max_dim` along the rows reduce only part of them).
+/// The long-axis helpers behind the layer, the pooling and the losses: values and gradients over
+/// 100,000 rows (where wgpu's own `sum_dim` / `max_dim` along the rows reduce only part of them,
+/// and its whole-tensor `sum` too when autotune picks the chained kernel).
 #[test]
 fn long_axis_bias_and_max_pool_agree_beyond_65536_rows() {
-    use pccn::nn::{add_row_bias, global_max_pool};
+    use pccn::nn::{add_row_bias, global_max_pool, sum_all};
     let (rows, c) = (100_000, 8);
     let mut rng = SplitMix64::new(41);
     let x = rng.normal_vec(rows * c);
@@ -102,14 +103,14 @@ fn long_axis_bias_and_max_pool_agree_beyond_65536_rows() {
         let bias = Tensor::<1>::zeros([c], &dev).require_grad();
         let shifted = add_row_bias(xt.clone(), bias.clone());
         let pooled = global_max_pool(shifted.clone(), &offsets);
-        let loss = (shifted * tensor2(upstream.clone(), rows, c, &dev)).sum() + pooled.clone().sum();
-        let grads = loss.backward();
-        vec![host(pooled), host(bias.grad(&grads).unwrap()), host(xt.grad(&grads).unwrap())]
+        let loss = sum_all(shifted * tensor2(upstream.clone(), rows, c, &dev)) + pooled.clone().sum();
+        let grads = loss.clone().backward();
+        vec![host(pooled), host(loss), host(bias.grad(&grads).unwrap()), host(xt.grad(&grads).unwrap())]
     };
     let reference = run(DeviceChoice::FLEX);
     for device in test_devices().into_iter().filter(|d| *d != DeviceChoice::FLEX) {
         let other = run(device);
-        for (name, (a, b)) in ["max pool", "bias gradient", "input gradient"].iter().zip(reference.iter().zip(&other)) {
+        for (name, (a, b)) in ["max pool", "sum", "bias gradient", "input gradient"].iter().zip(reference.iter().zip(&other)) {
             assert_close(&format!("{name}: flex vs {device} over {rows} rows"), a, b, 2e-4);
         }
     }
@@ -151,7 +152,8 @@ fn a_training_step_with_batch_norm_agrees_beyond_100000_points() {
         let neighbors = NeighborTensors::new(&found, &dev);
         let input = tensor2(features.clone(), points, f, &dev).require_grad();
         let out = block.forward(input.clone(), positions, &neighbors);
-        let loss = (out * tensor2(upstream.clone(), points, o, &dev)).sum();
+        // `sum_all`, not `sum`: wgpu's own sum over these 802,816 values can be wrong (long_axis).
+        let loss = pccn::nn::sum_all(out * tensor2(upstream.clone(), points, o, &dev));
         let grads = loss.clone().backward();
         let mut results = vec![
             ("loss".to_string(), host(loss.reshape([1]))),

@@ -1,11 +1,14 @@
 //! Reductions over long axes that stay correct on every backend.
 //!
 //! On wgpu (seen on Mesa's lavapipe, burn 0.22.1), `sum_dim`, `mean_dim` and `max_dim` along an
-//! axis of 65,535 or more elements reduce only about the first 65,534 of them, while whole-tensor
-//! `sum` and `matmul` with a long inner dimension stay right. Autodiff reduces the gradient of a
-//! broadcast addition with `sum_dim`, so a bias added to `[rows, o]` gets a wrong gradient there
-//! too. The helpers below route around both: bias via a matmul with a column of ones (its
-//! gradient is a matmul too), and long maxima in chunks.
+//! axis of 65,535 or more elements reduce only about the first 65,534 of them; `matmul` with a
+//! long inner dimension stays right. The whole-tensor `sum` is right or wrong by the kernel its
+//! autotune picks: `sum_one_shot` sums everything, `sum_chained` reduces dimension by dimension
+//! with the same faulty reduction (seen: 99.36 for 146.57 over 802,816 elements, in one run of
+//! four with a fresh autotune cache). Autodiff reduces the gradient of a broadcast addition with
+//! `sum_dim`, so a bias added to `[rows, o]` gets a wrong gradient there too. The helpers below
+//! route around all three: bias via a matmul with a column of ones (its gradient is a matmul
+//! too), long maxima in chunks, and whole sums in rows of at most [`SAFE_REDUCE_LEN`].
 
 use burn::backend::DispatchDevice;
 use burn::tensor::{Device, Tensor};
@@ -47,6 +50,25 @@ pub fn linear_rows(x: Tensor<2>, weight: Tensor<2>, bias: Option<Tensor<1>>) -> 
         Some(bias) => add_row_bias(y, bias),
         None => y,
     }
+}
+
+/// The sum of every element of `x`, no reduction along more than [`SAFE_REDUCE_LEN`] elements
+/// (on backends where a longer one can be wrong; a plain `sum` elsewhere).
+///
+/// # Shapes
+/// - x: any
+/// - output: `[1]`
+pub fn sum_all<const D: usize>(x: Tensor<D>) -> Tensor<1> {
+    let len = x.shape().num_elements();
+    if len <= SAFE_REDUCE_LEN || reduces_long_axes(&x.device()) {
+        return x.sum();
+    }
+    let flat: Tensor<1> = x.reshape([len]);
+    let rows = len / SAFE_REDUCE_LEN;
+    let body = rows * SAFE_REDUCE_LEN;
+    let row_sums = flat.clone().slice(0..body).reshape([rows, SAFE_REDUCE_LEN]).sum_dim(1).reshape([rows]);
+    let total = sum_all(row_sums);
+    if body == len { total } else { total + flat.slice(body..len).sum() }
 }
 
 /// Column-wise maximum over the rows, reducing at most [`SAFE_REDUCE_LEN`] rows at a time.

@@ -19,7 +19,7 @@ pub use flops::{blocks_and_head_flops, conv_flops, fused_conv_flops, linear_flop
 pub use fold_batch_norm::{batch_norm_affine, fold_batch_norm};
 pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
-pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows};
+pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows, sum_all};
 pub use long_batch_norm::batch_norm;
 pub use neighbor_tensors::NeighborTensors;
 pub use point_sampler::PointSampler;

@@ -9,6 +9,7 @@ use crate::data::{FlowBatch, FlowSample, FlowSplits, Split, load_flow};
 use crate::error::Result;
 use crate::geometry::{CloudBatch, NeighborWindow, VoxelGrid, search_neighbors};
 use crate::models::{FlowNet, model_grid};
+use crate::nn::sum_all;
 use crate::rng::SplitMix64;
 
 /// A flow experiment's pairs, loaded.
@@ -37,7 +38,7 @@ pub fn multi_layer_mse(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
 /// [`multi_layer_mse`] before the division by the points: the squared flow errors summed over
 /// the points and the layers, `[1]`.
 pub fn multi_layer_squared_error(flows: Vec<Tensor<2>>, truth: Tensor<2>) -> Tensor<1> {
-    flows.into_iter().map(|f| (f - truth.clone()).powi_scalar(2).sum()).reduce(|a, b| a + b).expect("at least one layer")
+    flows.into_iter().map(|f| sum_all((f - truth.clone()).powi_scalar(2))).reduce(|a, b| a + b).expect("at least one layer")
 }
 
 /// `pair` with its second frame moved so that the mean flow becomes a random translation

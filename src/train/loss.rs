@@ -3,6 +3,7 @@
 use burn::tensor::{Bool, Int, Tensor, activation};
 
 use crate::config::ClassWeights;
+use crate::nn::sum_all;
 
 /// Mean cross entropy of `[n, c]` logits against `[n]` labels, weighted per class:
 /// `sum_i w[y_i] * -log p_i(y_i) / sum_i w[y_i]` (plain mean without weights). `labelled`
@@ -35,12 +36,12 @@ pub fn cross_entropy_sum(
     };
     let picked = log_p.gather(1, labels.clone().reshape([n, 1])).reshape([n]);
     let point_weights = match (weights, labelled) {
-        (None, None) => return (picked.sum().neg(), Tensor::from_floats([n as f32], &device)),
+        (None, None) => return (sum_all(picked).neg(), Tensor::from_floats([n as f32], &device)),
         (Some(w), None) => w.gather(0, labels),
         (None, Some(mask)) => mask.float(),
         (Some(w), Some(mask)) => w.gather(0, labels) * mask.float(),
     };
-    ((picked * point_weights.clone()).sum().neg(), point_weights.sum())
+    (sum_all(picked * point_weights.clone()).neg(), sum_all(point_weights))
 }
 
 /// The per-class weights an experiment asks for, from the training labels' histogram.
