@@ -90,7 +90,7 @@ fn backends_agree_beyond_65536_neighbour_entries() {
 /// 100,000 rows (where wgpu's own `sum_dim` / `max_dim` along the rows reduce only part of them,
 /// and its whole-tensor `sum` too when autotune picks the chained kernel).
 #[test]
-fn long_axis_bias_and_max_pool_agree_beyond_65536_rows() {
+fn long_axis_bias_max_pool_and_sum_agree_beyond_65536_rows() {
     use pccn::nn::{add_row_bias, global_max_pool, sum_all};
     let (rows, c) = (100_000, 8);
     let mut rng = SplitMix64::new(41);
