@@ -63,11 +63,24 @@ pub fn sum_all<const D: usize>(x: Tensor<D>) -> Tensor<1> {
     if len <= SAFE_REDUCE_LEN || reduces_long_axes(&x.device()) {
         return x.sum();
     }
-    let flat: Tensor<1> = x.reshape([len]);
-    let rows = len / SAFE_REDUCE_LEN;
-    let body = rows * SAFE_REDUCE_LEN;
-    let row_sums = flat.clone().slice(0..body).reshape([rows, SAFE_REDUCE_LEN]).sum_dim(1).reshape([rows]);
-    let total = sum_all(row_sums);
+    sum_in_rows(x.reshape([len]), SAFE_REDUCE_LEN)
+}
+
+/// [`sum_all`]'s long path, on any backend: rows of `width` summed along the row, their sums
+/// summed the same way, plus the tail; no reduction along more than `width` elements.
+///
+/// # Shapes
+/// - flat: `[len]`
+/// - output: `[1]`
+fn sum_in_rows(flat: Tensor<1>, width: usize) -> Tensor<1> {
+    let [len] = flat.dims();
+    if len <= width {
+        return flat.sum();
+    }
+    let rows = len / width;
+    let body = rows * width;
+    let row_sums = flat.clone().slice(0..body).reshape([rows, width]).sum_dim(1).reshape([rows]);
+    let total = sum_in_rows(row_sums, width);
     if body == len { total } else { total + flat.slice(body..len).sum() }
 }
 
@@ -86,4 +99,24 @@ pub fn max_over_rows(x: Tensor<2>) -> Tensor<2> {
         .map(|start| x.clone().slice([start..(start + SAFE_REDUCE_LEN).min(rows), 0..c]).max_dim(0))
         .collect();
     max_over_rows(Tensor::cat(partial, 0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+
+    /// The sum in rows equals the exact sum (on flex, where a plain sum is right) for lengths
+    /// with and without a tail, with rows of 10 so that the row sums need rows of their own.
+    #[test]
+    fn the_sum_in_rows_equals_the_exact_sum() {
+        let device = Device::flex();
+        for len in [7, 10, 95, 100, 1_234, 10_000] {
+            let values: Vec<f32> = (0..len).map(|i| (i % 7) as f32 - 3.0 + (i % 3) as f32 * 0.5).collect();
+            let exact: f64 = values.iter().map(|&v| v as f64).sum();
+            let x = Tensor::<1>::from_data(TensorData::new(values, [len]), &device);
+            let in_rows = sum_in_rows(x, 10).into_data().try_to_vec::<f32>().unwrap()[0] as f64;
+            assert!((in_rows - exact).abs() < 1e-3, "{len} values: {in_rows} vs {exact}");
+        }
+    }
 }
