@@ -37,6 +37,11 @@ impl BackendKind {
         }
     }
 
+    /// Whether the backend runs pccn's host (CPU) kernels: flex and ndarray.
+    pub fn is_host(self) -> bool {
+        matches!(self, BackendKind::Flex | BackendKind::Ndarray)
+    }
+
     /// Whether the backend has several devices to choose from by index.
     fn indexed(self) -> bool {
         matches!(self, BackendKind::Wgpu | BackendKind::Cuda)

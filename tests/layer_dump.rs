@@ -28,7 +28,7 @@ fn dumped_record_reproduces_output_and_feature_gradient() {
         device: DeviceChoice::FLEX,
         path: ConvPath::Reference,
         dump: Some(dir.clone()),
-        reorder: false,
+        ..LayerBench::default()
     };
     let line = run_layer_bench(&opts).unwrap();
     assert_eq!(line["bench"], "layer");

@@ -9,12 +9,13 @@ use serde_json::json;
 
 use super::bench_net::BenchNet;
 use super::conv_path::ConvPath;
+use super::kernel_choice::run_with_kernel;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2, round4, to_vec};
 use crate::device::DeviceChoice;
 use crate::error::Result;
 use crate::geometry::{CloudBatch, NeighborWindow, SupportIndex, permute_rows, spatial_order};
 use crate::io::read_velodyne_bin;
-use crate::nn::NeighborTensors;
+use crate::nn::{HostKernel, NeighborTensors};
 
 /// Options of one inference measurement.
 #[derive(Clone, Debug)]
@@ -35,6 +36,8 @@ pub struct InferBench {
     pub fold: bool,
     /// Fused kernel or reference.
     pub path: ConvPath,
+    /// The host kernel of the fused path.
+    pub kernel: HostKernel,
     /// Sort the scan into Morton order first (timed with the neighbour search).
     pub reorder: bool,
     /// Seed of the weights.
@@ -45,6 +48,10 @@ pub struct InferBench {
 
 /// Times neighbour search (tree build, 50-NN query, upload) and the network's forward pass.
 pub fn run_infer_bench(opts: &InferBench) -> Result<serde_json::Value> {
+    run_with_kernel(opts.kernel, opts.device, &[(opts.channels, opts.kernel_hidden, false)], || infer(opts))
+}
+
+fn infer(opts: &InferBench) -> Result<serde_json::Value> {
     let scan = read_velodyne_bin(&opts.frame)?;
     let n = scan.len() / 4;
     let device = opts.device.try_device()?;

@@ -3,10 +3,13 @@
 mod bench_net;
 mod conv_path;
 mod infer;
+mod kernel_choice;
 mod knn;
 mod layer;
+mod layer_case;
 mod layer_dump;
 mod network;
+mod network_dump;
 mod s3dis_parse;
 mod synth_dataset;
 mod synthetic_scan;
@@ -18,6 +21,7 @@ pub use infer::{InferBench, run_infer_bench};
 pub use knn::{KnnBench, run_knn_bench};
 pub use layer::{LayerBench, run_layer_bench};
 pub use network::{NetworkBench, run_network_bench};
+pub use network_dump::{DumpModel, NetworkDump, run_network_dump};
 pub use s3dis_parse::{S3disParseBench, run_s3dis_parse_bench};
 pub use synth_dataset::{
     DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, RoomPlan, S3DIS_RELEASE, S3disSynth, SynthBench, SynthDataset,

@@ -7,6 +7,7 @@ use std::time::Instant;
 use burn::module::Module;
 use serde_json::json;
 
+use super::kernel_choice::run_with_kernel;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2, round4, to_vec};
 use crate::config::{Experiment, Overrides};
 use crate::data::{PointFeature, PointRecipe, RawPoints};
@@ -15,6 +16,7 @@ use crate::error::{PccnError, Result};
 use crate::geometry::{permute_rows, spatial_order};
 use crate::io::read_velodyne_bin;
 use crate::models::{build_segmentation_model, model_grid};
+use crate::nn::HostKernel;
 
 /// Options of one measurement.
 #[derive(Clone, Debug)]
@@ -31,11 +33,17 @@ pub struct NetworkBench {
     pub seed: u64,
     /// Where to run.
     pub device: DeviceChoice,
+    /// The host kernel of the fused path (checked against what ran afterwards).
+    pub kernel: HostKernel,
 }
 
 /// Times the network's forward pass with its batch norms (evaluation mode) and folded, one
 /// after the other in each repetition, and compares their logits.
 pub fn run_network_bench(opts: &NetworkBench) -> Result<serde_json::Value> {
+    run_with_kernel(opts.kernel, opts.device, &[], || time_network(opts))
+}
+
+fn time_network(opts: &NetworkBench) -> Result<serde_json::Value> {
     let overrides = Overrides { device: Some(opts.device), ..Overrides::default() };
     let experiment = Experiment::load_without_data(&opts.config, &overrides)?;
     let spec = experiment.spec();

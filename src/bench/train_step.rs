@@ -9,12 +9,13 @@ use serde_json::json;
 
 use super::bench_net::BenchNet;
 use super::conv_path::ConvPath;
-use super::layer::{morton_ordered, synthetic_cloud};
+use super::kernel_choice::run_with_kernel;
+use super::layer_case::{morton_ordered, synthetic_cloud};
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2};
 use crate::device::DeviceChoice;
 use crate::error::Result;
 use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
-use crate::nn::NeighborTensors;
+use crate::nn::{HostKernel, NeighborTensors};
 use crate::rng::SplitMix64;
 use crate::train::cross_entropy;
 
@@ -35,6 +36,8 @@ pub struct TrainStepBench {
     pub reps: usize,
     /// Fused kernel or reference.
     pub path: ConvPath,
+    /// The host kernel of the fused path.
+    pub kernel: HostKernel,
     /// Seed of the cloud, features, labels and weights.
     pub seed: u64,
     /// Where to run (with autodiff).
@@ -49,6 +52,10 @@ const CLASSES: usize = 13;
 
 /// Times full steps: forward, loss, backward, Adam update.
 pub fn run_train_step_bench(opts: &TrainStepBench) -> Result<serde_json::Value> {
+    run_with_kernel(opts.kernel, opts.device, &[(opts.channels, opts.kernel_hidden, false)], || train_step(opts))
+}
+
+fn train_step(opts: &TrainStepBench) -> Result<serde_json::Value> {
     let (n, c) = (opts.points, opts.channels);
     let (coords, features) = synthetic_cloud(n, c, opts.seed);
     let t = Instant::now();

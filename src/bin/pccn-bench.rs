@@ -7,9 +7,11 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pccn::DeviceChoice;
 use pccn::bench::{
-    ConvPath, InferBench, KnnBench, LayerBench, NetworkBench, S3disParseBench, SynthBench, SynthDataset, TrainStepBench, run_infer_bench,
-    run_knn_bench, run_layer_bench, run_network_bench, run_s3dis_parse_bench, run_synth_bench, run_train_step_bench,
+    ConvPath, DumpModel, InferBench, KnnBench, LayerBench, NetworkBench, NetworkDump, S3disParseBench, SynthBench, SynthDataset,
+    TrainStepBench, run_infer_bench, run_knn_bench, run_layer_bench, run_network_bench, run_network_dump, run_s3dis_parse_bench,
+    run_synth_bench, run_train_step_bench,
 };
+use pccn::nn::{HostKernel, KernelActivation, KernelForm};
 
 #[derive(Parser)]
 #[command(name = "pccn-bench", version, about = "Measure pccn's neighbour search and layers, write synthetic datasets")]
@@ -41,12 +43,13 @@ enum Command {
         #[arg(long)]
         reorder: bool,
     },
-    /// Forward and backward of one continuous convolution on a random cloud.
+    /// Forward and backward of one continuous convolution on a random cloud; with --dump, a
+    /// record of one evaluation that another framework can recompute.
     Layer {
         /// Points in the cloud (uniform in a 10 m cube).
         #[arg(long, default_value_t = 16384)]
         points: usize,
-        /// K nearest neighbours per point.
+        /// K nearest neighbours per point (with --radius: the most kept within it).
         #[arg(long, default_value_t = 32)]
         neighbors: usize,
         /// Input and output features.
@@ -55,6 +58,37 @@ enum Command {
         /// Hidden width of the kernel MLP.
         #[arg(long, default_value_t = 32)]
         kernel_hidden: usize,
+        /// Hidden layers of the kernel MLP (the fused path runs 1; more take the reference ops).
+        #[arg(long, default_value_t = 1)]
+        kernel_layers: usize,
+        /// The kernel MLP's non-linearity.
+        #[arg(long, value_enum, default_value_t = KernelActivation::Relu)]
+        activation: KernelActivation,
+        /// Separable (fused) or full kernel (`g: R^3 -> R^{f x o}`, always the reference ops).
+        #[arg(long, value_enum, default_value_t = KernelForm::Separable)]
+        form: KernelForm,
+        /// Divide each sum by the number of real neighbours (1/|S_i|).
+        #[arg(long)]
+        normalize: bool,
+        /// A learned output bias.
+        #[arg(long)]
+        bias: bool,
+        /// Support points within this radius (metres), at most --neighbors of them, instead of
+        /// the K nearest: rows with fewer are padded.
+        #[arg(long)]
+        radius: Option<f32>,
+        /// Query points per cloud drawn apart from the support points [default: the support
+        /// points themselves].
+        #[arg(long, value_name = "N")]
+        queries: Option<usize>,
+        /// A second cloud of N points batched beside the first (fewer than --neighbors pads
+        /// its KNN rows).
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        second_cloud: usize,
+        /// Give the fused kernel one weight per slot (a mask of ones) even where every slot is
+        /// real, instead of one per row.
+        #[arg(long)]
+        slot_weights: bool,
         /// Timed repetitions after one warm-up.
         #[arg(long, default_value_t = 5)]
         reps: usize,
@@ -67,6 +101,9 @@ enum Command {
         /// The fused kernel or the plain-tensor-op reference.
         #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
         path: ConvPath,
+        /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
+        #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
+        kernel: HostKernel,
         /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
         #[arg(long, value_name = "DIR")]
         dump: Option<PathBuf>,
@@ -104,6 +141,9 @@ enum Command {
         /// The fused kernel or the plain-tensor-op reference.
         #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
         path: ConvPath,
+        /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
+        #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
+        kernel: HostKernel,
         /// Seed of the weights.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -113,20 +153,50 @@ enum Command {
     },
     /// An experiment file's segmentation network over a real scan, its batch norms kept and
     /// folded, timed in the same run (its dataset need not be here; the weights are fresh).
+    /// With --dump DIR --model NAME instead: one small network of the paper's kind, evaluated as
+    /// it evaluates (batch norm kept and folded) and as it trains (with every gradient), written
+    /// with a manifest (network.json) from which another framework can rebuild it.
     Network {
         /// The experiment file, e.g. configs/driving.ron.
-        #[arg(long)]
-        config: PathBuf,
+        #[arg(long, required_unless_present = "model")]
+        config: Option<PathBuf>,
         /// A `.bin` scan: float32 x, y, z, intensity per point, cut by the experiment's crop.
-        #[arg(long)]
-        frame: PathBuf,
+        #[arg(long, required_unless_present = "model")]
+        frame: Option<PathBuf>,
         /// Timed repetitions of each variant, interleaved, after one warm-up of each.
         #[arg(long, default_value_t = 3)]
         reps: usize,
         /// Sort the scan into Morton order first (pccn-eval keeps the file's order).
         #[arg(long)]
         reorder: bool,
-        /// Seed of the weights.
+        /// Dump this network instead of timing an experiment's.
+        #[arg(long, value_enum, requires = "dump", conflicts_with_all = ["config", "frame"])]
+        model: Option<DumpModel>,
+        /// The folder the dump is written into (with --model).
+        #[arg(long, value_name = "DIR", requires = "model")]
+        dump: Option<PathBuf>,
+        /// Clouds in the dumped batch.
+        #[arg(long, default_value_t = 2)]
+        clouds: usize,
+        /// Points per dumped cloud.
+        #[arg(long, default_value_t = 400)]
+        points: usize,
+        /// K nearest neighbours in the dump.
+        #[arg(long, default_value_t = 16)]
+        neighbors: usize,
+        /// Continuous convolution layers of the dumped network.
+        #[arg(long, default_value_t = 3)]
+        layers: usize,
+        /// Hidden features of the dumped network (its widest layers have twice as many).
+        #[arg(long, default_value_t = 16)]
+        width: usize,
+        /// Hidden units of the dumped network's kernel MLPs.
+        #[arg(long, default_value_t = 16)]
+        kernel_hidden: usize,
+        /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
+        #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
+        kernel: HostKernel,
+        /// Seed of the weights (and of the dump's clouds).
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Where to run.
@@ -156,6 +226,9 @@ enum Command {
         /// The fused kernel or the plain-tensor-op reference.
         #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
         path: ConvPath,
+        /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
+        #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
+        kernel: HostKernel,
         /// Seed of the cloud, features, labels and weights.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -219,14 +292,50 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
             anyhow::ensure!(k > 0, "--k must be at least 1");
             run_knn_bench(&KnnBench { input, k, reps, device, dump, reorder })?
         }
-        Command::Layer { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump, reorder } => {
-            anyhow::ensure!(
-                points > 0 && neighbors > 0 && channels > 0 && kernel_hidden > 0,
-                "--points, --neighbors, --channels and --kernel-hidden must be at least 1"
-            );
-            run_layer_bench(&LayerBench { points, neighbors, channels, kernel_hidden, reps, seed, device, path, dump, reorder })?
-        }
-        Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, no_reorder, path, seed, device } => {
+        Command::Layer {
+            points,
+            neighbors,
+            channels,
+            kernel_hidden,
+            kernel_layers,
+            activation,
+            form,
+            normalize,
+            bias,
+            radius,
+            queries,
+            second_cloud,
+            slot_weights,
+            reps,
+            seed,
+            device,
+            path,
+            kernel,
+            dump,
+            reorder,
+        } => run_layer_bench(&LayerBench {
+            points,
+            neighbors,
+            channels,
+            kernel_hidden,
+            kernel_layers,
+            activation,
+            form,
+            normalize,
+            bias,
+            radius,
+            queries,
+            second_cloud,
+            slot_weights,
+            reps,
+            seed,
+            device,
+            path,
+            kernel,
+            dump,
+            reorder,
+        })?,
+        Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, no_reorder, path, kernel, seed, device } => {
             anyhow::ensure!(
                 neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
                 "--neighbors, --channels, --layers and --kernel-hidden must be at least 1"
@@ -241,19 +350,62 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
                 fold: !no_fold,
                 reorder: !no_reorder,
                 path,
+                kernel,
                 seed,
                 device,
             })?
         }
-        Command::Network { config, frame, reps, reorder, seed, device } => {
-            run_network_bench(&NetworkBench { config, frame, reps, reorder, seed, device })?
-        }
-        Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device, reorder } => {
+        Command::Network {
+            config,
+            frame,
+            reps,
+            reorder,
+            model,
+            dump,
+            clouds,
+            points,
+            neighbors,
+            layers,
+            width,
+            kernel_hidden,
+            kernel,
+            seed,
+            device,
+        } => match (model, dump, config, frame) {
+            (Some(model), Some(dir), _, _) => run_network_dump(&NetworkDump {
+                model,
+                dir,
+                clouds,
+                points,
+                neighbors,
+                layers,
+                width,
+                kernel_hidden,
+                seed,
+                device,
+                kernel,
+            })?,
+            (_, _, Some(config), Some(frame)) => run_network_bench(&NetworkBench { config, frame, reps, reorder, seed, device, kernel })?,
+            _ => anyhow::bail!("network: give --config and --frame to time an experiment's network, or --model and --dump to dump one"),
+        },
+        Command::TrainStep { points, neighbors, channels, layers, kernel_hidden, reps, path, kernel, seed, device, reorder } => {
             anyhow::ensure!(
                 points > 0 && neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,
                 "--points, --neighbors, --channels, --layers and --kernel-hidden must be at least 1"
             );
-            run_train_step_bench(&TrainStepBench { points, neighbors, channels, layers, kernel_hidden, reps, path, seed, device, reorder })?
+            run_train_step_bench(&TrainStepBench {
+                points,
+                neighbors,
+                channels,
+                layers,
+                kernel_hidden,
+                reps,
+                path,
+                kernel,
+                seed,
+                device,
+                reorder,
+            })?
         }
         Command::S3disParse { input, reps } => run_s3dis_parse_bench(&S3disParseBench { input, reps })?,
         Command::Synth { dataset, out, clouds, points, seed, sequences, quiet } => {

@@ -12,7 +12,8 @@ use super::long_axis::add_row_bias;
 use super::neighbor_tensors::NeighborTensors;
 
 /// How the kernel maps a relative position to weights.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[value(rename_all = "lowercase")]
 pub enum KernelForm {
     /// The paper's efficient form: a linear `f -> o` weight shared by all points, times an
     /// MLP-evaluated `[m, k, o]` weight, `h_i = sum_j g(y_i - x_j) ⊙ (W f_j)`.

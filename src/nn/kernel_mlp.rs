@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 use super::long_axis::linear_rows;
 
 /// The non-linearity between the kernel MLP's layers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[value(rename_all = "lowercase")]
 pub enum KernelActivation {
     /// `max(0, x)`, as in the paper.
     #[default]

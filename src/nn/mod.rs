@@ -17,6 +17,7 @@ mod resnet3d;
 pub use continuous_conv::{ContinuousConv, ContinuousConvConfig, KernelForm};
 pub use flops::{blocks_and_head_flops, conv_flops, fused_conv_flops, linear_flops, residual_block_flops};
 pub use fold_batch_norm::{batch_norm_affine, fold_batch_norm};
+pub use fused::{FORCED_HOST_KERNELS, ForcedKernel, HostKernel, KernelTrace, force_host_kernel, kernel_trace, reset_kernel_trace};
 pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_pool};
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
 pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows, sum_all};

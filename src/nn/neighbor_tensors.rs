@@ -48,6 +48,15 @@ impl NeighborTensors {
         NeighborTensors { indices, mask, inverse_count }
     }
 
+    /// The same table with a mask even where every slot is real (all ones), so that the fused
+    /// kernel gets one weight per slot instead of one per row: for checking both paths.
+    pub fn with_slot_mask(mut self) -> Self {
+        if self.mask.is_none() {
+            self.mask = Some(Tensor::ones(self.indices.dims(), &self.indices.device()));
+        }
+        self
+    }
+
     /// `[m, k]`.
     pub fn dims(&self) -> [usize; 2] {
         self.indices.dims()

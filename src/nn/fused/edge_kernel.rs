@@ -25,6 +25,7 @@
 use rayon::prelude::*;
 
 use super::flipped_units::FlippedUnits;
+use super::host_kernel::{HostKernel, avx2_cpu, avx512_cpu, note_backward, note_flipped_units, note_forward, selected_host_kernel};
 
 /// Output points per rayon task in the forward pass.
 const ROWS_PER_TASK: usize = 64;
@@ -113,7 +114,9 @@ pub fn edge_forward(p: &EdgeProblem) -> Vec<f32> {
     if p.o == 0 {
         return out;
     }
-    let flip = if paired_avx2_forward(p) && !flipped_units_disabled() { FlippedUnits::choose(p) } else { None };
+    let flip =
+        if flipped_units_wanted(p) { FlippedUnits::choose(p, selected_host_kernel() == HostKernel::Avx2PairedFlipped) } else { None };
+    note_flipped_units(flip.as_ref().map_or(0, FlippedUnits::count));
     out.par_chunks_mut(ROWS_PER_TASK * p.o).enumerate().for_each(|(chunk, rows)| {
         let first = chunk * ROWS_PER_TASK;
         dispatch_forward(p, flip.as_ref(), first, rows);
@@ -192,21 +195,27 @@ fn flipped_units_disabled() -> bool {
     *DISABLED.get_or_init(|| std::env::var_os("PCCN_NO_FLIPPED_UNITS").is_some())
 }
 
-/// Whether the forward pass runs the paired AVX2 kernel (no AVX-512, ReLU, `h <= 64`, `o` = 8,
-/// 16 or 32): the kernel that evaluates flipped units ([`FlippedUnits`]).
-fn paired_avx2_forward(p: &EdgeProblem) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if (avx512_disabled() || !super::edge_avx512::available()) && super::edge_simd::available() {
-        return p.activation == EdgeActivation::Relu && p.h <= 64 && matches!(p.o, 8 | 16 | 32);
+/// Whether the forward pass may run the paired AVX2 kernel with flipped units ([`FlippedUnits`]):
+/// chosen, or automatic on a CPU without AVX-512 (or with it turned off), on a layer it runs (ReLU, `h <= 64`,
+/// `o` = 8, 16 or 32).
+fn flipped_units_wanted(p: &EdgeProblem) -> bool {
+    let fits = HostKernel::Avx2PairedFlipped.check_fits(p.o, p.h, p.activation == EdgeActivation::Tanh).is_ok() && avx2_cpu();
+    match selected_host_kernel() {
+        HostKernel::Avx2PairedFlipped => fits,
+        HostKernel::Auto => fits && !flipped_units_disabled() && (!avx512_cpu() || avx512_disabled()),
+        _ => false,
     }
-    false
 }
 
 /// The forward pass over output rows `first..`, with `flip` (chosen for `p`) honoured by the
-/// paired AVX2 kernel (no other kernel is given one).
+/// paired AVX2 kernel (no other kernel is given one). Tries, in order, the kernels that the
+/// selected [`HostKernel`] allows: AVX-512, paired AVX2 (with `flip`, or without), AVX2 one slot
+/// at a time, scalar; records the one that ran in the kernel trace.
 fn dispatch_forward(p: &EdgeProblem, flip: Option<&FlippedUnits>, first: usize, out: &mut [f32]) {
+    let selected = selected_host_kernel();
+    let allows = |kernel: HostKernel| selected == kernel || selected == HostKernel::Auto;
     #[cfg(target_arch = "x86_64")]
-    if super::edge_avx512::available() && !avx512_disabled() {
+    if avx512_cpu() && allows(HostKernel::Avx512) && !(selected == HostKernel::Auto && avx512_disabled()) {
         // SAFETY: the CPU has AVX-512F.
         let done = unsafe {
             use super::edge_avx512::forward_blocked;
@@ -224,32 +233,57 @@ fn dispatch_forward(p: &EdgeProblem, flip: Option<&FlippedUnits>, first: usize, 
             }
         };
         if done {
+            note_forward(HostKernel::Avx512);
             return;
         }
     }
     #[cfg(target_arch = "x86_64")]
-    if super::edge_simd::available() {
-        // SAFETY: `available` checked that the CPU has AVX2 and FMA.
-        let done = unsafe {
-            use super::edge_simd::{forward, forward_paired};
-            match p.o {
-                8 => forward_paired::<1>(p, flip, first, out) || forward::<1>(p, first, out),
-                16 => forward_paired::<2>(p, flip, first, out) || forward::<2>(p, first, out),
-                32 => forward_paired::<4>(p, flip, first, out) || forward::<4>(p, first, out),
-                64 => forward::<8>(p, first, out),
-                _ => false,
-            }
+    if avx2_cpu() {
+        use super::edge_simd::{forward, forward_paired};
+        let paired = match flip {
+            Some(_) => HostKernel::Avx2PairedFlipped,
+            None => HostKernel::Avx2Paired,
         };
+        // The automatic order and a forced paired kernel take the pairs; a forced flipped kernel
+        // whose call chose no unit to flip runs (and is traced) as the plain paired one.
+        let pairs = selected == HostKernel::Auto || matches!(selected, HostKernel::Avx2PairedFlipped | HostKernel::Avx2Paired);
+        // SAFETY: `avx2_cpu` checked that the CPU has AVX2 and FMA.
+        let done = pairs
+            && unsafe {
+                match p.o {
+                    8 => forward_paired::<1>(p, flip, first, out),
+                    16 => forward_paired::<2>(p, flip, first, out),
+                    32 => forward_paired::<4>(p, flip, first, out),
+                    _ => false,
+                }
+            };
         if done {
+            note_forward(paired);
+            return;
+        }
+        // SAFETY: as above.
+        let done = allows(HostKernel::Avx2)
+            && unsafe {
+                match p.o {
+                    8 => forward::<1>(p, first, out),
+                    16 => forward::<2>(p, first, out),
+                    32 => forward::<4>(p, first, out),
+                    64 => forward::<8>(p, first, out),
+                    _ => false,
+                }
+            };
+        if done {
+            note_forward(HostKernel::Avx2);
             return;
         }
     }
+    note_forward(HostKernel::Scalar);
     forward_rows::<0>(p, first, out)
 }
 
 fn dispatch_backward(p: &EdgeProblem, grad_out: &[f32], first: usize, d_query: &mut [f32], partial: &mut Partial) {
     #[cfg(target_arch = "x86_64")]
-    if super::edge_simd::available() {
+    if avx2_cpu() && selected_host_kernel() != HostKernel::Scalar {
         // SAFETY: as above.
         let done = unsafe {
             let (dp, ds, dw, db) = (&mut partial.d_projected, &mut partial.d_support, &mut partial.d_w1, &mut partial.d_b1);
@@ -262,9 +296,11 @@ fn dispatch_backward(p: &EdgeProblem, grad_out: &[f32], first: usize, d_query: &
             }
         };
         if done {
+            note_backward(HostKernel::Avx2);
             return;
         }
     }
+    note_backward(HostKernel::Scalar);
     backward_rows::<0>(p, grad_out, first, d_query, partial)
 }
 
@@ -558,7 +594,7 @@ mod tests {
             // The units live everywhere are flipped, the dead ones not (the mixed ones as the
             // sample finds them).
             let units = |rest: usize| (0..h).filter(|t| t % 3 == rest).fold(0u64, |mask, t| mask | 1 << t);
-            let flip = FlippedUnits::choose(&p).expect("units live in every slot");
+            let flip = FlippedUnits::choose(&p, false).expect("units live in every slot");
             assert_eq!((flip.mask() & units(1), flip.mask() & units(0)), (units(1), 0));
             let slow = naive(&p);
             let mut results = vec![("dispatched", edge_forward(&p))];

@@ -43,8 +43,10 @@ pub(super) struct FlippedUnits {
 
 impl FlippedUnits {
     /// The units live in more than half of the sampled slots, or `None` when there are none, the
-    /// activation is not ReLU or `h > 64`.
-    pub fn choose(p: &EdgeProblem) -> Option<Self> {
+    /// activation is not ReLU or `h > 64`. With `forced` (the kernel was asked for by name), a
+    /// call where no unit is live in most slots flips every unit live in any sampled slot, so
+    /// that the kernel's flipped path runs (the identity holds for any set of units).
+    pub fn choose(p: &EdgeProblem, forced: bool) -> Option<Self> {
         if p.activation != EdgeActivation::Relu || p.h == 0 || p.h > 64 || p.m == 0 || p.k == 0 {
             return None;
         }
@@ -64,7 +66,12 @@ impl FlippedUnits {
                 sampled += 1;
             }
         }
-        let mask = live.iter().enumerate().filter(|&(_, &count)| 2 * count > sampled).fold(0u64, |mask, (t, _)| mask | 1 << t);
+        let units_over =
+            |least: usize| live.iter().enumerate().filter(|&(_, &count)| count > least).fold(0u64, |mask, (t, _)| mask | 1 << t);
+        let mut mask = units_over(sampled / 2);
+        if mask == 0 && forced {
+            mask = units_over(0);
+        }
         if mask == 0 {
             return None;
         }
@@ -77,6 +84,11 @@ impl FlippedUnits {
         }
         let support_linear = rows_times(p.support_terms, &w1_flipped, p.n, h, p.o);
         Some(FlippedUnits { sign_bits, w1_flipped, support_linear })
+    }
+
+    /// How many units are flipped.
+    pub fn count(&self) -> usize {
+        self.sign_bits.iter().filter(|bits| **bits != 0).count()
     }
 
     /// Bit `t` set: unit `t` is flipped.
@@ -129,7 +141,7 @@ mod tests {
             h,
             o,
         };
-        let flip = FlippedUnits::choose(&p).expect("units 0 and 2 are live everywhere");
+        let flip = FlippedUnits::choose(&p, false).expect("units 0 and 2 are live everywhere");
         assert_eq!(flip.mask(), 0b101);
         assert_eq!(flip.sign_bits, [0x8000_0000, 0, 0x8000_0000, 0]);
         let q = flip.query_linear(&p, 1, 2);
@@ -177,11 +189,11 @@ mod tests {
             h,
             o,
         };
-        assert!(FlippedUnits::choose(&p).is_none());
+        assert!(FlippedUnits::choose(&p, false).is_none());
         let live = vec![1.0; m * h];
         p.query_terms = &live;
-        assert!(FlippedUnits::choose(&p).is_some());
+        assert!(FlippedUnits::choose(&p, false).is_some());
         p.activation = EdgeActivation::Tanh;
-        assert!(FlippedUnits::choose(&p).is_none());
+        assert!(FlippedUnits::choose(&p, false).is_none());
     }
 }

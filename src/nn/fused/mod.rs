@@ -17,9 +17,13 @@ mod edge_simd;
 mod extension;
 mod flipped_units;
 mod fused_conv;
+mod host_kernel;
 mod rows_matmul;
 
 pub use edge_kernel::{EdgeActivation, EdgeGradients, EdgeProblem, edge_backward, edge_forward};
 pub use extension::{FusedConvBackend, FusedConvGradients};
 pub use fused_conv::{fused_edge_conv, fused_supported};
+pub use host_kernel::{
+    FORCED_HOST_KERNELS, ForcedKernel, HostKernel, KernelTrace, force_host_kernel, kernel_trace, reset_kernel_trace, selected_host_kernel,
+};
 pub use rows_matmul::{RowsMatmulBackend, rows_matmul};

@@ -23,6 +23,7 @@ use burn_cubecl::CubeBackend;
 use rayon::prelude::*;
 
 use super::extension::read_floats;
+use super::host_kernel::{HostKernel, note_row_products, selected_host_kernel};
 use crate::profile::{Phase, timed};
 
 /// Rows per rayon task.
@@ -73,12 +74,14 @@ pub(super) fn rows_times(x: &[f32], w: &[f32], n: usize, d: usize, o: usize) -> 
     }
     // Each task writes its own block (in cache, on its own core): the AVX2 code stores every
     // value, the plain loop adds into a block it zeroes first.
+    let simd = selected_host_kernel() != HostKernel::Scalar && super::host_kernel::avx2_cpu() && matches!(o, 8 | 16 | 24 | 32);
+    note_row_products(if simd { HostKernel::Avx2 } else { HostKernel::Scalar });
     let mut out = Vec::with_capacity(n * o);
     out.spare_capacity_mut()[..n * o].par_chunks_mut(ROWS_PER_TASK * o).enumerate().for_each(|(task, block)| {
         let first = task * ROWS_PER_TASK;
         let x_rows = &x[first * d..(first + block.len() / o) * d];
         #[cfg(target_arch = "x86_64")]
-        if super::edge_simd::available() {
+        if simd {
             // SAFETY: AVX2 and FMA are present; `rows_block_avx2` checks the shapes it reads and
             // writes every value of the block when it returns true.
             let done = unsafe {
