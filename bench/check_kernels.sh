@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-/tmp/pccn-kernel-dumps}
-rm -rf "$out" && mkdir -p "$out"
+rm -rf "$out" && mkdir -p "$out/refused"
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target}
 cargo build --quiet --bin pccn-bench
 bench="$CARGO_TARGET_DIR/debug/pccn-bench"
@@ -34,10 +34,10 @@ for case in "${cases[@]}"; do
     dumps+=("$out/$name/reference")
     for kernel in $kernels; do
         # shellcheck disable=SC2086
-        if "$bench" layer $options --reps 1 --kernel "$kernel" --dump "$out/$name/$kernel" >/dev/null 2>"$out/$name.$kernel.err"; then
+        if "$bench" layer $options --reps 1 --kernel "$kernel" --dump "$out/$name/$kernel" >/dev/null 2>"$out/refused/$name.$kernel"; then
             dumps+=("$out/$name/$kernel")
         else
-            echo "$name, $kernel: not run: $(cat "$out/$name.$kernel.err")"
+            echo "$name, $kernel: not run: $(cat "$out/refused/$name.$kernel")"
         fi
     done
     if [ "${NO_WGPU:-0}" != 1 ]; then

@@ -223,7 +223,7 @@ def check_network(folder, report):
         params = {p["name"]: load(folder, p["value"], grad=mode == "train") for p in entries}
         updated = {}
         computed = run_graph(ops, values, params, stats, offsets, mode, updated)
-        outputs = [computed[name] for name in graph["outputs"]]
+        outputs = [computed[name] for name in (meta["folded"] if mode == "folded" else graph)["outputs"]]
         loss = network_loss(meta, folder, outputs)
         result = meta["results"][mode]
         for entry, output in zip(result["outputs"], outputs):

@@ -322,6 +322,12 @@ fn network_dumps_hold_every_tensor_their_manifest_names() {
         for name in names(&listed("parameters")) {
             assert!(read.contains(&name), "{model:?}: no op reads {name}");
         }
+        for graph in [&meta["graph"], &meta["folded"]] {
+            let written: Vec<&str> = graph["ops"].as_array().unwrap().iter().map(|op| op["output"].as_str().unwrap()).collect();
+            for output in graph["outputs"].as_array().unwrap() {
+                assert!(written.contains(&output.as_str().unwrap()), "{model:?}: no op writes the output {output}");
+            }
+        }
         // Folding keeps the evaluation's outputs; training moves every running statistic.
         let outputs = |mode: &str| meta["results"][mode]["outputs"].as_array().unwrap().clone();
         assert_eq!(outputs("eval").len(), if model == DumpModel::Flow { 4 } else { 1 });

@@ -270,13 +270,13 @@ fn dump_point_net(opts: &NetworkDump) -> Result<Value> {
     let grads = loss.backward();
     let train = ModeResult { outputs: vec![logits], loss: loss.into_scalar::<f32>() };
     let (after, outputs) = net.describe(head, Some(&grads));
-    let (folded_graph, _) = folded_net.describe(head, None);
+    let (folded_graph, folded_outputs) = folded_net.describe(head, None);
 
     let dump_inputs = DumpInputs::Points(&inputs);
     write_dump(
         opts,
         &dump_inputs,
-        Dumped { before, after, folded_graph, outputs, modes: [eval, folded, train], parameters: net.num_params() },
+        Dumped { before, after, folded_graph, outputs, folded_outputs, modes: [eval, folded, train], parameters: net.num_params() },
     )
 }
 
@@ -328,13 +328,13 @@ fn dump_flow(opts: &NetworkDump) -> Result<Value> {
     let grads = loss.backward();
     let train = ModeResult { outputs: flows, loss: loss.into_scalar::<f32>() };
     let (after, outputs) = describe_flow(&net, Some(&grads));
-    let folded_graph = describe_flow(&folded_net, None).0;
+    let (folded_graph, folded_outputs) = describe_flow(&folded_net, None);
 
     let dump_inputs = DumpInputs::Flow(&inputs);
     write_dump(
         opts,
         &dump_inputs,
-        Dumped { before, after, folded_graph, outputs, modes: [eval, folded, train], parameters: net.num_params() },
+        Dumped { before, after, folded_graph, outputs, folded_outputs, modes: [eval, folded, train], parameters: net.num_params() },
     )
 }
 
@@ -362,6 +362,8 @@ struct Dumped<'g> {
     folded_graph: Graph<'g>,
     /// The graph's output names.
     outputs: Vec<String>,
+    /// The folded graph's output names (the same outputs, in the same order).
+    folded_outputs: Vec<String>,
     /// eval, folded, train.
     modes: [ModeResult; 3],
     /// Parameter count.
@@ -439,7 +441,7 @@ fn write_dump(opts: &NetworkDump, inputs: &DumpInputs, dumped: Dumped) -> Result
         "loss": loss_json,
         "parameters": parameter_entries,
         "running_statistics": state_entries,
-        "folded": { "ops": dumped.folded_graph.ops, "outputs": dumped.outputs, "parameters": folded_entries },
+        "folded": { "ops": dumped.folded_graph.ops, "outputs": dumped.folded_outputs, "parameters": folded_entries },
         "results": results,
     });
     let text = serde_json::to_string_pretty(&manifest).expect("JSON value");
