@@ -34,11 +34,13 @@ class Report:
     def __init__(self, tolerance):
         self.tolerance, self.worst, self.failed = tolerance, 0.0, False
 
-    def compare(self, what, pccn, torch_value, band=None):
-        """Relative error of `pccn` against `torch_value`, beyond an allowed `band` per element."""
+    def compare(self, what, pccn, torch_value, band=None, floor=0.0):
+        """Relative error of `pccn` against `torch_value`, beyond an allowed `band` per element,
+        relative to max |torch_value| or `floor`, whichever is larger."""
         pccn = pccn.detach().double()
         ours = torch_value.detach().double()
-        scale = ours.abs().max().item() if ours.numel() else 0.0
+        own_scale = ours.abs().max().item() if ours.numel() else 0.0
+        scale = max(own_scale, floor)
         excess = (pccn - ours).abs() - (band.reshape(ours.shape) if band is not None else 0.0)
         diff = excess.clamp(min=0.0).max().item() if ours.numel() else 0.0
         rel = diff / scale if scale > 0 else diff
@@ -46,7 +48,8 @@ class Report:
         flag = "" if rel <= self.tolerance else "   <-- over the tolerance"
         self.failed |= rel > self.tolerance
         beyond = " beyond the kink band" if band is not None else ""
-        print(f"  {what:48s} rel {rel:.2e}  (max |diff|{beyond} {diff:.2e}, max |torch| {scale:.3g}){flag}")
+        against = f"max |torch| {own_scale:.3g}" + (f", against its terms' size {floor:.3g}" if floor > own_scale else "")
+        print(f"  {what:48s} rel {rel:.2e}  (max |diff|{beyond} {diff:.2e}, {against}){flag}")
 
 
 def kernel_mlp(layers, activation, x):
@@ -134,9 +137,11 @@ def cloud_rows(offsets):
     return list(zip(offsets[:-1], offsets[1:]))
 
 
-def run_graph(ops, values, params, stats, offsets, mode, updated):
+def run_graph(ops, values, params, stats, offsets, mode, updated, term_scales=None):
     """Runs the ops over `values` (the named inputs and tables) in `mode`; batch norms in training
-    mode put their updated running statistics into `updated`."""
+    mode put their updated running statistics into `updated`. With `term_scales`, the backward
+    pass fills it with, per convolution bias (continuous or 3D), the largest over channels of the
+    sum of |dL/dh| over the rows or voxels: the size of the terms its gradient sums."""
     values = dict(values)
     for op in ops:
         kind = op["op"]
@@ -144,6 +149,9 @@ def run_graph(ops, values, params, stats, offsets, mode, updated):
             layer_params = {short: params[name] for short, name in op["parameters"].items()}
             indices, mask = values[op["neighbors"]]
             y = conv(op["structure"], layer_params, values[op["features"]], values[op["support"]], values[op["queries"]], indices, mask)
+            if term_scales is not None and "bias" in op["parameters"] and y.requires_grad:
+                name = op["parameters"]["bias"]
+                y.register_hook(lambda g, name=name: term_scales.__setitem__(name, g.abs().sum(0).max().item()))
         elif kind == "batch_norm":
             x = values[op["input"]]
             axes = [a for a in range(x.dim()) if a != 1]
@@ -176,6 +184,9 @@ def run_graph(ops, values, params, stats, offsets, mode, updated):
         elif kind == "conv3d":
             bias = params[op["bias"]] if op["bias"] is not None else None
             y = torch.nn.functional.conv3d(values[op["input"]], params[op["weight"]], bias, op["stride"], op["padding"], op["dilation"], op["groups"])
+            if term_scales is not None and bias is not None and y.requires_grad:
+                name = op["bias"]
+                y.register_hook(lambda g, name=name: term_scales.__setitem__(name, g.abs().sum((0, 2, 3, 4)).max().item()))
         elif kind == "sample_points":
             volume = values[op["input"]]
             rows = volume.permute(0, 2, 3, 4, 1).reshape(-1, volume.shape[1])
@@ -221,8 +232,8 @@ def check_network(folder, report):
         entries = meta["folded"]["parameters"] if mode == "folded" else meta["parameters"]
         ops = meta["folded"]["ops"] if mode == "folded" else graph["ops"]
         params = {p["name"]: load(folder, p["value"], grad=mode == "train") for p in entries}
-        updated = {}
-        computed = run_graph(ops, values, params, stats, offsets, mode, updated)
+        updated, term_scales = {}, {}
+        computed = run_graph(ops, values, params, stats, offsets, mode, updated, term_scales)
         outputs = [computed[name] for name in (meta["folded"] if mode == "folded" else graph)["outputs"]]
         loss = network_loss(meta, folder, outputs)
         result = meta["results"][mode]
@@ -232,8 +243,12 @@ def check_network(folder, report):
         if mode != "train":
             continue
         loss.backward()
+        # A convolution's bias gradient sums dL/dh over the points; before a training batch norm
+        # that sum is zero (the norm takes the batch mean away), so it is measured against the
+        # size of its terms (sum_i |dL/dh_i|), not against zero.
         for p in meta["parameters"]:
-            report.compare(f"train grad {p['name']}", load(folder, p["train_grad"]), params[p["name"]].grad)
+            floor = term_scales.get(p["name"], 0.0)
+            report.compare(f"train grad {p['name']}", load(folder, p["train_grad"]), params[p["name"]].grad, floor=floor)
         for s in meta["running_statistics"]:
             report.compare(f"train {s['name']} after", load(folder, s["after_train_forward"]), updated[s["name"]])
 

@@ -295,7 +295,9 @@ fn network_dumps_hold_every_tensor_their_manifest_names() {
         // earlier op's output; every parameter is read by some op.
         let mut known: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
         known.extend(meta["inputs"].as_object().unwrap().keys().cloned());
-        known.extend(meta["neighbors"].as_object().unwrap().keys().cloned());
+        for table in meta["neighbors"].as_object().unwrap().keys() {
+            assert!(known.insert(table.clone()), "{model:?}: the table {table} has the name of an input");
+        }
         let names = |list: &[serde_json::Value]| list.iter().map(|p| p["name"].as_str().unwrap().to_string()).collect::<Vec<_>>();
         known.extend(names(&listed("parameters")));
         known.extend(names(&listed("running_statistics")));

@@ -175,12 +175,12 @@ pub(super) fn flow_net(g: &mut Graph, net: &FlowNet) -> Vec<String> {
     }
     if let Some(cross) = &net.cross {
         let ones = g.push("cross.ones", json!({ "op": "ones", "rows_of": "target" }));
-        parts.push(continuous_conv(g, cross, "cross", &ones, ["target", "source"], "cross"));
+        parts.push(continuous_conv(g, cross, "cross", &ones, ["target", "source"], "knn.cross"));
     }
     let mut h = g.push("polish.input", json!({ "op": "concat", "inputs": parts }));
     let mut flows: Vec<String> = base.iter().cloned().collect();
     for (i, (block, head)) in net.blocks.iter().zip(&net.heads).enumerate() {
-        h = residual_block(g, block, &format!("blocks.{i}"), &h, "source", "source");
+        h = residual_block(g, block, &format!("blocks.{i}"), &h, "source", "knn.source");
         let read_out = linear(g, head, &format!("heads.{i}"), &h);
         flows.push(match &base {
             Some(base) => add(g, &format!("flow.{}", i + 1), base, &read_out),

@@ -200,7 +200,8 @@ impl DumpInputs<'_> {
                     "cloud_offsets": inputs.offsets,
                 });
                 let table = NeighborTensors::new(&inputs.neighborhood, &device);
-                let neighbors = json!({ "points": write_table(dir, "points", &table, "positions", "positions", inputs.neighborhood.k)? });
+                let neighbors =
+                    json!({ "knn.points": write_table(dir, "points", &table, "positions", "positions", inputs.neighborhood.k)? });
                 let loss = if inputs.segmentation() {
                     let labelled: Vec<f32> = inputs.labelled.iter().map(|&l| if l { 1.0 } else { 0.0 }).collect();
                     write_npy_f32(&dir.join("labelled.npy"), &[n], &labelled)?;
@@ -245,8 +246,8 @@ impl DumpInputs<'_> {
                     "grid": { "min": inputs.grid.min, "max": inputs.grid.max, "voxel": inputs.grid.voxel },
                 });
                 let neighbors = json!({
-                    "source": write_table(dir, "source", &batch.source_neighbors, "source", "source", k)?,
-                    "cross": write_table(dir, "cross", &batch.cross_neighbors, "target", "source", k)?,
+                    "knn.source": write_table(dir, "source", &batch.source_neighbors, "source", "source", k)?,
+                    "knn.cross": write_table(dir, "cross", &batch.cross_neighbors, "target", "source", k)?,
                 });
                 let loss = json!({
                     "kind": "every layer's squared flow error, summed, over the first-frame points",

@@ -132,7 +132,7 @@ impl PointNet {
         let mut g = Graph::new(grads);
         let mut h = "features".to_string();
         for (i, block) in self.blocks.iter().enumerate() {
-            h = describe::residual_block(&mut g, block, &format!("blocks.{i}"), &h, "positions", "points");
+            h = describe::residual_block(&mut g, block, &format!("blocks.{i}"), &h, "positions", "knn.points");
         }
         let logits = match head {
             Head::GlobalConcatLinear => {
