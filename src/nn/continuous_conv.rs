@@ -1,5 +1,6 @@
 //! The parametric continuous convolution layer (Wang et al., CVPR 2018, eq. 3-4):
-//! `h_i = (1/|S_i|) * sum_{j in S_i} g(y_i - x_j; theta) f_j`.
+//! `h_i = sum_{j in S_i} g(y_i - x_j; theta) f_j`, optionally divided by `|S_i|` (our choice,
+//! see [`ContinuousConvConfig::normalize`]).
 
 use burn::config::Config;
 use burn::module::{Module, Param};
@@ -43,7 +44,9 @@ pub struct ContinuousConvConfig {
     /// Separable (the paper's default) or full kernel.
     #[config(default = "KernelForm::Separable")]
     pub form: KernelForm,
-    /// Divide the sum by the number of real neighbours (the Monte Carlo `1/|S|` of eq. 2).
+    /// Divide the sum by the number of real neighbours `|S_i|`. Our choice, on by default: the
+    /// paper's layer equation (eq. 3-4) has no normalisation, and its Monte Carlo estimate (eq. 2)
+    /// divides by the number of support points `N`, not by a neighbourhood's size.
     #[config(default = true)]
     pub normalize: bool,
     /// Add a learned per-output-feature bias.

@@ -12,7 +12,8 @@ use super::long_axis::linear_rows;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[value(rename_all = "lowercase")]
 pub enum KernelActivation {
-    /// `max(0, x)`, as in the paper.
+    /// `max(0, x)`. Our choice, the default: the paper does not name the kernel MLP's
+    /// non-linearity.
     #[default]
     Relu,
     /// `tanh(x)`: smooth, for gradient checks and kernels that should be.
