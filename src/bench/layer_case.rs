@@ -6,7 +6,10 @@ use burn::module::Param;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::layer::LayerBench;
+use std::path::PathBuf;
+
+use super::conv_path::ConvPath;
+use crate::device::DeviceChoice;
 use crate::error::{PccnError, Result};
 use crate::geometry::{CloudBatch, NeighborWindow, Neighborhood, permute_rows, search_neighbors, spatial_order};
 use crate::nn::{ContinuousConv, ContinuousConvConfig, HostKernel, KernelActivation, KernelForm, NeighborTensors};
@@ -14,6 +17,84 @@ use crate::rng::SplitMix64;
 
 /// Side of the cube the points are drawn in (metres), as the PyTorch reference's.
 const CUBE: f32 = 10.0;
+
+/// Options of one layer measurement.
+#[derive(Clone, Debug)]
+pub struct LayerBench {
+    /// Points of the (first) cloud.
+    pub points: usize,
+    /// K nearest neighbours per query point, or the most kept within `radius`.
+    pub neighbors: usize,
+    /// Input and output features.
+    pub channels: usize,
+    /// Hidden width of the kernel MLP.
+    pub kernel_hidden: usize,
+    /// Hidden layers of the kernel MLP (the fused path runs one; more take the reference ops).
+    pub kernel_layers: usize,
+    /// The kernel MLP's non-linearity.
+    pub activation: KernelActivation,
+    /// Separable (fused) or full form (always the reference ops).
+    pub form: KernelForm,
+    /// Divide by the number of real neighbours (`1/|S_i|`).
+    pub normalize: bool,
+    /// A learned output bias.
+    pub bias: bool,
+    /// Support points within this radius (at most `neighbors` of them; padded slots where fewer)
+    /// instead of the K nearest.
+    pub radius: Option<f32>,
+    /// Query points per cloud drawn apart from the support points (`None`: the support points).
+    pub queries: Option<usize>,
+    /// Points of a second cloud batched beside the first (0: none); with fewer points than
+    /// `neighbors` its KNN rows are padded.
+    pub second_cloud: usize,
+    /// Keep a mask on every slot even when all are real, so the fused kernel gets one weight
+    /// per slot instead of one per row.
+    pub slot_weights: bool,
+    /// Timed repetitions (after one warm-up).
+    pub reps: usize,
+    /// Seed of the cloud, the features and the weights.
+    pub seed: u64,
+    /// Where to run.
+    pub device: DeviceChoice,
+    /// Fused kernel or reference.
+    pub path: ConvPath,
+    /// The host kernel of the fused path.
+    pub kernel: HostKernel,
+    /// Write a self-describing record of one evaluation here.
+    pub dump: Option<PathBuf>,
+    /// Sort the cloud into Morton order before the search (timed with it), so that the rows of
+    /// one point's neighbours lie close in memory.
+    pub reorder: bool,
+}
+
+impl Default for LayerBench {
+    /// `pccn-bench layer`'s defaults: the PyTorch reference's layer (16,384 points, K = 32, 32
+    /// channels, 32 hidden kernel units, no `1/|S|`, no bias) on flex, fused, automatic kernel.
+    fn default() -> Self {
+        LayerBench {
+            points: 16384,
+            neighbors: 32,
+            channels: 32,
+            kernel_hidden: 32,
+            kernel_layers: 1,
+            activation: KernelActivation::Relu,
+            form: KernelForm::Separable,
+            normalize: false,
+            bias: false,
+            radius: None,
+            queries: None,
+            second_cloud: 0,
+            slot_weights: false,
+            reps: 5,
+            seed: 0,
+            device: DeviceChoice::FLEX,
+            path: ConvPath::Fused,
+            kernel: HostKernel::Auto,
+            dump: None,
+            reorder: false,
+        }
+    }
+}
 
 /// One drawn case, on the host and uploaded.
 pub(crate) struct LayerCase {
@@ -121,7 +202,7 @@ pub(crate) fn check_layer_options(opts: &LayerBench) -> Result<()> {
             opts.kernel, opts.device
         ));
     }
-    if opts.path != super::ConvPath::Fused {
+    if opts.path != ConvPath::Fused {
         return bad(format!("--kernel {} applies to the fused path (--path fused), not to --path {}", opts.kernel, opts.path.name()));
     }
     if opts.form == KernelForm::Full || opts.kernel_layers != 1 {
@@ -189,4 +270,13 @@ pub(crate) fn draw_layer_case(opts: &LayerBench, device: &Device) -> Result<Laye
         query_tensor,
         knn_ms,
     })
+}
+
+/// The path that actually runs: `--path fused` takes the reference ops for a layer that does not
+/// fuse (the full form, more than one hidden kernel layer).
+pub(crate) fn path_taken(path: ConvPath, layer: &ContinuousConv, device: &burn::tensor::Device) -> &'static str {
+    match path {
+        ConvPath::Fused if layer.fuses_on(device) => "fused",
+        _ => "reference",
+    }
 }

@@ -9,8 +9,7 @@ use std::path::Path;
 use burn::tensor::{Tensor, TensorData};
 use serde_json::json;
 
-use super::layer::{LayerBench, path_taken};
-use super::layer_case::LayerCase;
+use super::layer_case::{LayerBench, LayerCase, path_taken};
 use super::to_vec;
 use crate::error::{PccnError, Result};
 use crate::io::{write_atomically, write_npy_f32, write_npy_i64};
