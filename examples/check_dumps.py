@@ -187,6 +187,8 @@ def run_graph(ops, values, params, stats, offsets, mode, updated, term_scales=No
             if term_scales is not None and bias is not None and y.requires_grad:
                 name = op["bias"]
                 y.register_hook(lambda g, name=name: term_scales.__setitem__(name, g.abs().sum((0, 2, 3, 4)).max().item()))
+        elif kind == "max_pool3d":
+            y = torch.nn.functional.max_pool3d(values[op["input"]], op["kernel_size"], op["stride"], op["padding"])
         elif kind == "sample_points":
             volume = values[op["input"]]
             rows = volume.permute(0, 2, 3, 4, 1).reshape(-1, volume.shape[1])

@@ -108,6 +108,8 @@ impl ConfusionMatrix {
                     predicted: self.predicted(c),
                 })
                 .collect(),
+            outside_grid: None,
+            protocol: None,
         }
     }
 }
@@ -133,6 +135,24 @@ pub struct SegmentationReport {
     pub points: u64,
     /// Per class, in class order.
     pub classes: Vec<ClassReport>,
+    /// Points scored that lie outside the model's voxel grid (they take the prediction of the
+    /// grid's nearest border cell); `None` for a model without a grid.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outside_grid: Option<u64>,
+    /// The same metrics on a subset of the clouds scored (the paper's test protocol).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<Box<ProtocolReport>>,
+}
+
+/// The metrics of a [`SegmentationReport`]'s subset of clouds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ProtocolReport {
+    /// What the subset is.
+    pub description: String,
+    /// Clouds in it.
+    pub clouds: usize,
+    /// Its metrics.
+    pub report: SegmentationReport,
 }
 
 /// One class of a [`SegmentationReport`].
@@ -164,6 +184,26 @@ impl SegmentationReport {
             self.classes.len(),
             pct(self.miou_all_classes)
         );
+        if let Some(outside) = self.outside_grid {
+            out += &format!(
+                "{outside} of the {} points lie outside the model's voxel grid (they take its nearest border cell's prediction)\n",
+                self.points
+            );
+        }
+        if let Some(protocol) = &self.protocol {
+            let r = &protocol.report;
+            out += &format!(
+                "{} ({} clouds, {} points): mIoU {}  mAcc {}  pointAcc {}  mIoU over all {} classes {}\n",
+                protocol.description,
+                protocol.clouds,
+                r.points,
+                pct(r.miou),
+                pct(r.macc),
+                pct(r.point_acc),
+                r.classes.len(),
+                pct(r.miou_all_classes)
+            );
+        }
         out
     }
 }

@@ -119,7 +119,9 @@ fn a_split_naming_a_missing_sequence_says_so() {
 fn the_network_size_is_shown_without_the_data() {
     let root = env!("CARGO_MANIFEST_DIR");
     for (config, line) in [
-        ("configs/driving.ron", "network: DrivingPccn, 37351 parameters (0.15 MB as f32)"),
+        // The paper's Table 2: PCCN 9.34 MB, 3D-FCN 74.66 MB (RESULTS.md, "Model sizes").
+        ("configs/driving.ron", "network: DrivingPccn, 2262679 parameters (9.05 MB as f32)"),
+        ("configs/driving_fcn.ron", "network: VoxelFcn, 18410879 parameters (73.64 MB as f32)"),
         ("configs/driving_pointnet.ron", "network: PointNet, 2742023 parameters (10.97 MB as f32)"),
     ] {
         let out =

@@ -92,7 +92,11 @@ fn the_small_voxel_configs_train_and_evaluate_and_the_pccn_starts_from_the_fcn()
         return;
     }
     let dir = temp_dir("small-voxel-configs");
-    one_epoch("driving_fcn", &rooted(&small("driving_fcn")), &dir);
+    let evaluation = one_epoch("driving_fcn", &rooted(&small("driving_fcn")), &dir);
+    // Test scans are scored whole: the points beyond the small configs' 64 m x 32 m box lie
+    // outside the grid, and the report counts them.
+    let report = evaluation.segmentation().unwrap();
+    assert!(report.outside_grid.is_some_and(|n| n > 0 && n < report.points), "{:?} of {}", report.outside_grid, report.points);
     let fcn_run = dir.join("driving_fcn");
     let text = rooted(&small("driving_fcn_pccn")).replace("\"checkpoints/small_driving_fcn\"", &format!("\"{}\"", fcn_run.display()));
     assert!(text.contains(&fcn_run.display().to_string()), "the test rewrote init_from");

@@ -70,6 +70,8 @@ fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
         train: [(sequence: "00", first: 0, last: 1)],
         val: [(sequence: "00", first: 2, last: 2)],
         test: [(sequence: "00", first: 2, last: 2)],
+        test_frames_per_sequence: Some(1),
+        crop: Some(PaperCrop),
         cache: "{}",
     ),
     sampling: (train: Random(points: 2048)),
@@ -93,10 +95,17 @@ fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
     let evaluation = evaluate_checkpoint(&dir.join("run"), &options).unwrap();
     let clouds = evaluation.segmentation_predictions().unwrap();
     assert_eq!(clouds.len(), 1);
-    // Every point went through the network, not a sample of 2,048.
+    // Every point went through the network, not a sample of 2,048, and not only those inside
+    // the crop that shaped the training examples.
     assert_eq!(clouds[0].1.len(), 124_478);
     // frame 2: 124,478 points, of which 2,094 unlabeled and 9 outliers are ignored
-    assert_eq!(evaluation.segmentation().unwrap().points, 124_478 - 2_094 - 9);
+    let report = evaluation.segmentation().unwrap();
+    assert_eq!(report.points, 124_478 - 2_094 - 9);
+    assert_eq!(report.outside_grid, None, "a point network has no grid");
+    // The paper's protocol (one scan of the one-scan test range) is reported beside it.
+    let protocol = report.protocol.as_ref().expect("the paper's protocol");
+    assert_eq!((protocol.clouds, protocol.report.points), (1, report.points));
+    assert!(evaluation.table().contains("the paper's protocol"), "{}", evaluation.table());
     assert_eq!(evaluation.segmentation().unwrap().classes[4].name, "animal");
     assert_eq!(evaluation.segmentation().unwrap().classes[4].labelled, 0);
     std::fs::remove_dir_all(&dir).ok();
@@ -148,7 +157,7 @@ fn the_crop_keeps_only_the_points_inside_the_box() {
 }
 
 #[test]
-fn the_test_split_can_score_evenly_spaced_frames_of_each_snippet() {
+fn the_paper_protocol_scores_evenly_spaced_frames_of_each_snippet() {
     use pccn::config::{Experiment, Overrides};
     use pccn::data::list_segmentation;
     let Some(root) = common::shared_data("semantic_kitti") else { return };
@@ -167,19 +176,23 @@ fn the_test_split_can_score_evenly_spaced_frames_of_each_snippet() {
             cache.display()
         )
     };
-    let names = |frames: &str| -> (Vec<String>, Vec<String>) {
+    // (training scans, test scans, the scans of the paper's protocol).
+    let names = |frames: &str| -> (Vec<String>, Vec<String>, Vec<String>) {
         let experiment = Experiment::from_source(std::path::Path::new("frames.ron"), &text(frames), &Overrides::default()).unwrap();
         let dataset = list_segmentation(&experiment).unwrap();
         let names = |entries: &[pccn::data::CloudEntry]| entries.iter().map(|e| e.name.clone()).collect();
-        (names(&dataset.train), names(&dataset.test))
+        let protocol = dataset.test_protocol.iter().flat_map(|p| p.clouds.iter().map(|&i| dataset.test[i].name.clone())).collect();
+        (names(&dataset.train), names(&dataset.test), protocol)
     };
     let every = names("None");
     assert_eq!(every.1, ["seq00_000000", "seq00_000001", "seq00_000002", "seq00_000001", "seq00_000002"]);
+    assert!(every.2.is_empty(), "no protocol without test_frames_per_sequence");
     // Two of each snippet: of the 3 scans of 00 the 1st and 2nd (0 * 3 / 2, 1 * 3 / 2), of 1..=2 both.
     let sampled = names("Some(2)");
-    assert_eq!(sampled.1, ["seq00_000000", "seq00_000001", "seq00_000001", "seq00_000002"]);
+    assert_eq!(sampled.1, every.1, "the test split keeps every scan");
+    assert_eq!(sampled.2, ["seq00_000000", "seq00_000001", "seq00_000001", "seq00_000002"]);
     assert_eq!(sampled.0, every.0, "training is untouched");
-    assert_eq!(names("Some(1)").1, ["seq00_000000", "seq00_000001"]);
+    assert_eq!(names("Some(1)").2, ["seq00_000000", "seq00_000001"]);
     let zero = Experiment::from_source(std::path::Path::new("frames.ron"), &text("Some(0)"), &Overrides::default()).unwrap_err();
     assert!(zero.to_string().contains("test_frames_per_sequence"), "{zero}");
     std::fs::remove_dir_all(&cache).ok();

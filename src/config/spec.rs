@@ -52,9 +52,10 @@ fn default_device() -> DeviceChoice {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum CropBox {
-    /// x in [-80, 80] (forward), y in [-40, 40] (left), z in [-3.2, 3.2] m: the paper's
-    /// 160 m x 80 m x 6.4 m region, centred on the sensor (the paper does not say where the car
-    /// sits in it; centred is our choice).
+    /// x in [-80, 80] (forward), y in [-40, 40] (left), z in [-3.2, 3.2] m: the
+    /// 160 m x 80 m x 6.4 m box the paper gives for its 3D-FCN's occupancy grid, centred on the
+    /// sensor (the paper does not say where the car sits in it; centred is our choice, as is
+    /// cropping the point networks' training scans to it).
     PaperCrop,
     /// Any box, `(min, max)` per axis.
     Box {

@@ -1,4 +1,4 @@
-//! Ground-truth lidar flow from a KITTI tracking sequence, as in the paper's appendix: static
+//! Ground-truth lidar flow from a KITTI tracking sequence, the paper's kind of ground truth: static
 //! points move with the ego-motion (from the `oxts` GPS/IMU poses), points inside a tracked
 //! object's 3D box (`label_02`) move with that object's rigid motion between the two frames.
 //!

@@ -55,7 +55,7 @@ pub use s3dis_cache::{CacheOutcome, read_s3dis_room_cached};
 pub use sampling::{EvalSpec, ExampleSpec, SamplingSpec, cover_with_blocks, draw_example, nearest_points, select_points};
 pub use scene_flow::{FLOW_DEPTH_LIMIT, FlowPair, read_flow_pair};
 pub use segmentation_batch::{SegmentationBatch, SegmentationCloud, cloud_neighborhoods};
-pub use segmentation_dataset::{SegmentationDataset, list_segmentation};
+pub use segmentation_dataset::{SegmentationDataset, TestProtocol, list_segmentation};
 pub use semantic_kitti::{ClassMap, IGNORE_LABEL, LidarScan, read_scan};
 pub use shape_splits::{SHAPE_FEATURES, ShapeSplits, load_shapes, shape_classes};
 pub(crate) use splits::sample_indices;

@@ -19,10 +19,22 @@ pub struct SegmentationDataset {
     pub val: Vec<CloudEntry>,
     /// Test clouds.
     pub test: Vec<CloudEntry>,
+    /// A second way of scoring the test split (the paper's: a few scans of each snippet), whose
+    /// metrics `pccn-eval` reports beside those of every test cloud.
+    pub test_protocol: Option<TestProtocol>,
     /// Class names, in label order.
     pub class_names: Vec<String>,
     /// Features per point.
     pub feature_dim: usize,
+}
+
+/// A subset of the test clouds scored on its own, beside every test cloud.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TestProtocol {
+    /// What the subset is, for the report.
+    pub description: String,
+    /// Indices into the test clouds, increasing.
+    pub clouds: Vec<usize>,
 }
 
 impl SegmentationDataset {

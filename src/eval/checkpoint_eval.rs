@@ -11,7 +11,7 @@ use super::trained_model::TrainedRun;
 use crate::config::{Overrides, Task};
 use crate::data::{Split, cloud_neighborhoods, list_segmentation, load_flow, load_shapes};
 use crate::error::{PccnError, Result};
-use crate::metrics::{FlowReport, SegmentationReport};
+use crate::metrics::{ConfusionMatrix, FlowReport, ProtocolReport, SegmentationReport};
 use crate::models::{build_flow_model, model_grid};
 use crate::viz::PictureStyle;
 
@@ -56,8 +56,8 @@ pub struct EvalOptions {
     /// [`CheckpointEvaluation::segmentation_predictions`].
     pub keep_predictions: bool,
     /// Run a segmentation network with its batch norms as trained (in evaluation mode) instead
-    /// of folded into the layers before them (the default, as the paper runs inference; the
-    /// same predictions within float rounding).
+    /// of folded into the layers before them (folding is the default, ours: the same
+    /// predictions within float rounding, less work).
     pub keep_batch_norm: bool,
 }
 
@@ -175,6 +175,11 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             let grid = model_grid(&spec.model);
             let style = PictureStyle::of_dataset(&spec.dataset);
             let mut kept = Vec::new();
+            let protocol = dataset.test_protocol.as_ref().filter(|_| split == Split::Test);
+            let mut in_protocol = vec![false; entries.len()];
+            protocol.iter().flat_map(|p| &p.clouds).for_each(|&i| in_protocol[i] = true);
+            let mut protocol_matrix = ConfusionMatrix::new(experiment.classes());
+            let mut outside_grid = 0u64;
             let matrix = evaluate_segmentation(
                 &model,
                 entries,
@@ -184,7 +189,13 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
                 grid.as_ref(),
                 &device,
                 spec.training.prefetch.min(1),
-                |cloud, predicted| {
+                |i, cloud, predicted| {
+                    if in_protocol[i] {
+                        protocol_matrix.add_all(&cloud.labels, predicted);
+                    }
+                    if let Some(grid) = &grid {
+                        outside_grid += cloud.positions.chunks_exact(3).filter(|p| !grid.contains(p)).count() as u64;
+                    }
                     if options.keep_predictions {
                         kept.push((cloud.name.clone(), predicted.to_vec()));
                     }
@@ -197,7 +208,13 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             if let Some(dir) = &options.save_predictions {
                 save_confusion_picture(dir, &matrix, &dataset.class_names)?;
             }
-            let report = Report::Segmentation(matrix.segmentation_report(&dataset.class_names));
+            let mut report = matrix.segmentation_report(&dataset.class_names);
+            report.outside_grid = grid.is_some().then_some(outside_grid);
+            report.protocol = protocol.map(|p| {
+                let report = protocol_matrix.segmentation_report(&dataset.class_names);
+                Box::new(ProtocolReport { description: p.description.clone(), clouds: p.clouds.len(), report })
+            });
+            let report = Report::Segmentation(report);
             (entries.len(), parameters, report, Predictions::Segmentation { kept })
         }
         Task::Classification => {

@@ -174,19 +174,19 @@ pub fn evaluate_segmentation(
     grid: Option<&VoxelGrid>,
     device: &Device,
     prefetch: usize,
-    mut each: impl FnMut(&SegmentationCloud, &[u32]) -> Result<()>,
+    mut each: impl FnMut(usize, &SegmentationCloud, &[u32]) -> Result<()>,
 ) -> Result<ConfusionMatrix> {
     let mut matrix = ConfusionMatrix::new(classes);
     let stopped = for_each_prefetched(
         entries.len(),
         prefetch,
         |i| plan_cloud(&entries[i], eval, window),
-        |_, planned| {
+        |i, planned| {
             let step = || -> Result<()> {
                 let planned = planned?;
                 let predicted = predict_planned(model, &planned, window, grid, device)?;
                 matrix.add_all(&planned.cloud.labels, &predicted);
-                each(&planned.cloud, &predicted)
+                each(i, &planned.cloud, &predicted)
             };
             match step() {
                 Ok(()) => ControlFlow::Continue(()),

@@ -67,6 +67,14 @@ impl VoxelGrid {
         volume
     }
 
+    /// Whether a point (`[3]`) falls in a voxel of the grid (what [`VoxelGrid::occupancy`]
+    /// marks); a point outside reads the nearest border cell ([`VoxelGrid::trilinear_corners`]).
+    pub fn contains(&self, point: &[f32]) -> bool {
+        let dims = self.dims();
+        let c = self.grid_coordinate(point);
+        (0..3).all(|a| c[a].is_finite() && c[a] >= 0.0 && (c[a] as usize) < dims[a])
+    }
+
     /// For every point (`[n, 3]`) of cloud `cloud` in a batch, the 8 corners and weights of the
     /// trilinear interpolation of a feature volume computed at `stride` voxels per cell (dims
     /// `ceil(dims / stride)`), flattened over `[clouds, X', Y', Z']`. Sampling the coarse volume
@@ -170,5 +178,15 @@ mod tests {
         let grid = unit_grid();
         let (indices, _) = grid.trilinear_corners(&[0.5, 0.5, 0.5], 2, 1);
         assert!(indices.iter().all(|&i| (2 * 32..3 * 32).contains(&i)));
+    }
+
+    #[test]
+    fn contains_what_occupancy_marks() {
+        let grid = VoxelGrid { min: [0.0; 3], max: [2.0, 2.0, 1.0], voxel: 0.5 };
+        for p in [[0.0, 0.0, 0.0], [1.99, 1.99, 0.99], [2.0, 1.0, 0.5], [-0.01, 1.0, 0.5], [1.0, 1.0, f32::NAN]] {
+            let occupied = grid.occupancy(&p).iter().any(|v| *v > 0.0);
+            assert_eq!(grid.contains(&p), occupied, "{p:?}");
+        }
+        assert!(grid.contains(&[1.0, 1.0, 0.5]) && !grid.contains(&[1.0, 1.0, 1.5]));
     }
 }

@@ -53,7 +53,8 @@ pub struct DrivingPccnConfig {
     /// Residual continuous convolution layers (16 in the paper).
     #[config(default = 16)]
     pub layers: usize,
-    /// Features of every layer (the paper does not give it; 32 as indoors).
+    /// Features of every layer (the paper does not give it; its 9.34 MB model with a 32-wide
+    /// kernel MLP gives 368, configs/driving.ron; the default 32 is the indoor width).
     #[config(default = 32)]
     pub hidden: usize,
     /// Hidden widths of each kernel MLP.

@@ -266,6 +266,8 @@ mod tests {
             backbone: BackboneSpec {
                 stem_channels: 4,
                 stem_stride: 1,
+                stem_kernel: 3,
+                stem_pool: false,
                 blocks: vec![1],
                 widths: vec![4],
                 strides: vec![1],

@@ -40,7 +40,9 @@ fn default_fcn_hidden() -> usize {
     256
 }
 
-/// A 3D ResNet; the defaults are ResNet-50's stages.
+/// A 3D ResNet; the defaults are ResNet-50's stages behind the stem of pccn's first 3D-FCN (a
+/// 3x3x3 stride-2 convolution, no pool), which runs checkpoints written before the stem was
+/// configurable; the full configs spell out ResNet-50's stem (7x7x7, stride 2, max pool).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BackboneSpec {
@@ -48,6 +50,10 @@ pub struct BackboneSpec {
     pub stem_channels: usize,
     /// Stride of the stem convolution.
     pub stem_stride: usize,
+    /// Kernel size of the stem convolution (odd; ResNet's is 7).
+    pub stem_kernel: usize,
+    /// ResNet's 3x3x3 stride-2 max pool after the stem.
+    pub stem_pool: bool,
     /// Blocks per stage.
     pub blocks: Vec<usize>,
     /// Width of each stage.
@@ -63,6 +69,8 @@ impl Default for BackboneSpec {
         BackboneSpec {
             stem_channels: 64,
             stem_stride: 2,
+            stem_kernel: 3,
+            stem_pool: false,
             blocks: vec![3, 4, 6, 3],
             widths: vec![64, 128, 256, 512],
             strides: vec![1, 2, 2, 2],
@@ -87,6 +95,9 @@ impl VoxelFcnSpec {
             &key("backbone"),
             || "channels, widths and strides must be at least 1".to_string(),
         )?;
+        check.require(b.stem_kernel % 2 == 1 && b.stem_kernel <= 11, &key("backbone"), || {
+            format!("stem_kernel {} must be odd and at most 11 (it is padded by half its size)", b.stem_kernel)
+        })?;
         check.require(
             b.widths.len() <= MAX_LAYERS && b.blocks.iter().all(|n| *n <= MAX_LAYERS) && b.widths.iter().chain([&b.stem_channels]).all(|v| *v <= MAX_WIDTH),
             &key("backbone"),
@@ -102,6 +113,8 @@ impl VoxelFcnSpec {
         let backbone = ResNet3dConfig::new(channels)
             .with_stem_channels(b.stem_channels)
             .with_stem_stride(b.stem_stride)
+            .with_stem_kernel(b.stem_kernel)
+            .with_stem_pool(b.stem_pool)
             .with_blocks(b.blocks.clone())
             .with_widths(b.widths.clone())
             .with_strides(b.strides.clone())

@@ -9,6 +9,7 @@ mod global_pool;
 mod kernel_mlp;
 mod long_axis;
 mod long_batch_norm;
+mod max_pool3d;
 mod neighbor_tensors;
 mod point_sampler;
 mod residual_block;
@@ -22,6 +23,7 @@ pub use global_pool::{broadcast_to_points, concat_global_feature, global_max_poo
 pub use kernel_mlp::{KernelActivation, KernelMlp, KernelMlpConfig};
 pub use long_axis::{SAFE_REDUCE_LEN, add_row_bias, linear_rows, max_over_rows, sum_all};
 pub use long_batch_norm::batch_norm;
+pub use max_pool3d::max_pool3d;
 pub use neighbor_tensors::NeighborTensors;
 pub use point_sampler::PointSampler;
 pub use residual_block::{ResidualBlock, ResidualBlockConfig};

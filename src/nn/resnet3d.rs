@@ -1,6 +1,7 @@
 //! A 3D residual network over voxel volumes: the 3D-FCN's backbone.
 //!
-//! He et al.'s ResNet with 3x3x3 convolutions: a stem, then stages of basic blocks
+//! He et al.'s ResNet with 3x3x3 convolutions: a stem (a convolution, optionally followed by
+//! ResNet's 3x3x3 stride-2 max pool), then stages of basic blocks
 //! (3x3x3, 3x3x3) or bottleneck blocks (1x1x1, 3x3x3, 1x1x1 with 4x expansion, as in
 //! ResNet-50), the first block of a stage striding. The classifier head of the original (global
 //! pooling and a fully connected layer) is left out: the output is a feature volume.
@@ -22,6 +23,12 @@ pub struct ResNet3dConfig {
     /// Stride of the stem convolution.
     #[config(default = 1)]
     pub stem_stride: usize,
+    /// Kernel size of the stem convolution (ResNet's is 7, padded by 3).
+    #[config(default = 3)]
+    pub stem_kernel: usize,
+    /// A 3x3x3 max pool of stride 2 after the stem (ResNet's), halving the volume again.
+    #[config(default = false)]
+    pub stem_pool: bool,
     /// Blocks per stage (`[3, 4, 6, 3]` for ResNet-50).
     #[config(default = "vec![3, 4, 6, 3]")]
     pub blocks: Vec<usize>,
@@ -56,6 +63,8 @@ pub struct ResNet3d {
     pub stem: Conv3d,
     /// The stem's batch norm (`None` once folded into the stem for inference).
     pub stem_norm: Option<BatchNorm>,
+    /// Whether the stem ends with a 3x3x3 stride-2 max pool.
+    pub stem_pool: bool,
     /// Every block of every stage, in order.
     pub blocks: Vec<ResBlock3d>,
     /// Total stride (input voxels per output cell along each axis).
@@ -91,6 +100,7 @@ impl ResNet3dConfig {
             self.strides
         );
         assert!(self.stem_stride >= 1 && self.strides.iter().all(|&s| s >= 1), "strides must be at least 1");
+        assert!(self.stem_kernel % 2 == 1, "the stem kernel must be odd (it is padded by half its size)");
         let mut blocks = Vec::new();
         let mut channels = self.stem_channels;
         for ((&count, &width), &stride) in self.blocks.iter().zip(&self.widths).zip(&self.strides) {
@@ -114,10 +124,11 @@ impl ResNet3dConfig {
             }
         }
         ResNet3d {
-            stem: conv([self.in_channels, self.stem_channels], 3, self.stem_stride, device),
+            stem: conv([self.in_channels, self.stem_channels], self.stem_kernel, self.stem_stride, device),
             stem_norm: Some(BatchNormConfig::new(self.stem_channels).init(device)),
+            stem_pool: self.stem_pool,
             blocks,
-            stride: self.stem_stride * self.strides.iter().product::<usize>(),
+            stride: self.stem_stride * if self.stem_pool { 2 } else { 1 } * self.strides.iter().product::<usize>(),
             out_channels: channels,
         }
     }
@@ -194,6 +205,7 @@ impl ResNet3d {
             Some(norm) => crate::nn::batch_norm(norm, h),
             None => h,
         });
+        let h = if self.stem_pool { super::max_pool3d(h, 3, 2, 1) } else { h };
         self.blocks.iter().fold(h, |h, block| block.forward(h))
     }
 
@@ -205,6 +217,7 @@ impl ResNet3d {
                 None => self.stem.clone(),
             },
             stem_norm: None,
+            stem_pool: self.stem_pool,
             blocks: self.blocks.iter().map(ResBlock3d::fold_batch_norm).collect(),
             stride: self.stride,
             out_channels: self.out_channels,
@@ -268,6 +281,27 @@ mod tests {
         for (a, b) in want.iter().zip(&got) {
             assert!((a - b).abs() <= 1e-4 * scale, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn resnets_stem_pool_halves_the_volume_again() {
+        let device = Device::flex();
+        let config = ResNet3dConfig::new(1)
+            .with_stem_channels(2)
+            .with_stem_kernel(7)
+            .with_stem_stride(2)
+            .with_stem_pool(true)
+            .with_blocks(vec![1, 1])
+            .with_widths(vec![2, 2])
+            .with_strides(vec![1, 2])
+            .with_bottleneck(false);
+        let net = config.init(&device);
+        assert_eq!(net.stride, 8);
+        assert_eq!(net.stem.weight.dims(), [2, 1, 7, 7, 7]);
+        // The paper's 800 x 400 x 32 grid at stride 32 is 25 x 13 x 1 cells; here 17 x 9 x 3 at
+        // stride 8: every step rounds up.
+        let out = net.forward(Tensor::zeros([1, 1, 17, 9, 3], &device));
+        assert_eq!(out.dims(), [1, 2, 3, 2, 1]);
     }
 
     #[test]

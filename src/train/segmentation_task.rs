@@ -132,7 +132,7 @@ impl TrainingTask for SegmentationTask<'_> {
             self.grid.as_ref(),
             device,
             spec.training.prefetch.min(1),
-            |_, _| Ok(()),
+            |_, _, _| Ok(()),
         )?;
         let (miou, macc, acc) = (matrix.mean_iou(), matrix.mean_accuracy(), matrix.point_accuracy());
         let all = matrix.mean_iou_all_classes();

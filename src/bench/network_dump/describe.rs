@@ -109,13 +109,22 @@ pub(super) fn conv3d(g: &mut Graph, conv: &Conv3d, name: &str, x: &str) -> Strin
     g.push(name, op)
 }
 
-/// The 3D ResNet: stem (conv, batch norm, ReLU), then its residual blocks.
+/// A cubic max pool (PyTorch's max_pool3d arguments).
+pub(super) fn max_pool3d(g: &mut Graph, name: &str, x: &str, size: usize, stride: usize, padding: usize) -> String {
+    g.push(name, json!({ "op": "max_pool3d", "input": x, "kernel_size": size, "stride": stride, "padding": padding }))
+}
+
+/// The 3D ResNet: stem (conv, batch norm, ReLU, the max pool if it has one), then its residual
+/// blocks.
 pub(super) fn resnet3d(g: &mut Graph, net: &ResNet3d, name: &str, x: &str) -> String {
     let mut h = conv3d(g, &net.stem, &format!("{name}.stem"), x);
     if let Some(norm) = &net.stem_norm {
         h = batch_norm(g, norm, &format!("{name}.stem_norm"), &h);
     }
     h = relu(g, &format!("{name}.stem"), &h);
+    if net.stem_pool {
+        h = max_pool3d(g, &format!("{name}.stem_pool"), &h, 3, 2, 1);
+    }
     for (b, block) in net.blocks.iter().enumerate() {
         let prefix = format!("{name}.blocks.{b}");
         let input = h.clone();

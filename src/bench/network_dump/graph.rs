@@ -86,6 +86,7 @@ pub(crate) fn op_semantics() -> Value {
         "cloud_max": "[clouds, c]: the max over each cloud's rows (cloud_offsets)",
         "to_points": "[n, c]: each cloud's row repeated for each of its points (cloud_offsets)",
         "conv3d": "PyTorch's conv3d(input, weight, bias, stride, padding, dilation, groups): input [b, c, x, y, z], weight [out, in, kx, ky, kz]",
+        "max_pool3d": "PyTorch's max_pool3d(input, kernel_size, stride, padding): input [b, c, x, y, z]",
         "sample_points": "[n, c]: out_i = sum_{t < 8} weights_it * volume_row[indices_it], volume [b, c, x, y, z] flattened to rows \
             ((b * X + x) * Y + y) * Z + z of c values (trilinear read-out at the points)",
         "ones": "[rows, 1] of ones, as many rows as the value named rows_of",

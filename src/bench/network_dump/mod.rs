@@ -281,7 +281,15 @@ fn dump_point_net(opts: &NetworkDump) -> Result<Value> {
 }
 
 fn build_flow_net(opts: &NetworkDump, device: &Device) -> FlowNet {
-    let backbone = ResNet3dConfig::new(2).with_stem_channels(8).with_blocks(vec![1, 1]).with_widths(vec![4, 8]).with_strides(vec![1, 2]);
+    // ResNet's stem (a wide stride-2 convolution and a max pool) so the checker sees both.
+    let backbone = ResNet3dConfig::new(2)
+        .with_stem_channels(8)
+        .with_stem_kernel(5)
+        .with_stem_stride(2)
+        .with_stem_pool(true)
+        .with_blocks(vec![1, 1])
+        .with_widths(vec![4, 8])
+        .with_strides(vec![1, 2]);
     let fcn = VoxelFcnConfig::new(backbone, 3).with_hidden(opts.width);
     FlowNetConfig::new(fcn)
         .with_layers(opts.layers)

@@ -268,6 +268,7 @@ impl SegmentationData for FolderDataset {
             train,
             val,
             test,
+            test_protocol: None,
             class_names: self.classes.clone(),
             feature_dim: FolderDataset::recipe(self).feature_dim(),
         })

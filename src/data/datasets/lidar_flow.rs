@@ -34,8 +34,8 @@ pub struct LidarFlowDataset {
     pub train: Vec<SweepRange>,
     /// Sweep ranges held out for `pccn-eval`.
     pub test: Vec<SweepRange>,
-    /// Only the points inside this box, in both sweeps (default: the paper's 160 m x 80 m x 6.4 m
-    /// region, as for driving segmentation).
+    /// Only the points inside this box, in both sweeps (default: the 160 m x 80 m x 6.4 m box of
+    /// the paper's 3D-FCN grid, as for driving segmentation; applying it to the points is ours).
     #[serde(default = "paper_crop")]
     pub crop: Option<CropBox>,
     /// Points drawn from each sweep, independently.

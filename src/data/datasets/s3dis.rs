@@ -161,6 +161,7 @@ impl SegmentationData for S3disDataset {
             train: index_entries(&mut index, train, room_fingerprint, classes)?,
             val: index_entries(&mut index, val, room_fingerprint, classes)?,
             test: index_entries(&mut index, test, room_fingerprint, classes)?,
+            test_protocol: None,
             class_names: self.class_names(),
             feature_dim: self.recipe().feature_dim(),
         })

@@ -10,7 +10,7 @@ use crate::config::{ConfigCheck, ConfigError, CropBox};
 use crate::data::cloud_index::{CloudIndex, file_fingerprint};
 use crate::data::cloud_source::{CloudEntry, CloudSource};
 use crate::data::point_recipe::PointRecipe;
-use crate::data::segmentation_dataset::{SegmentationDataset, index_entries};
+use crate::data::segmentation_dataset::{SegmentationDataset, TestProtocol, index_entries};
 use crate::data::semantic_kitti::ClassMap;
 use crate::error::{PccnError, Result};
 use crate::io::sorted_entries;
@@ -36,13 +36,23 @@ pub struct SemanticKittiDataset {
     /// Scans for `pccn-eval --split test`; default: sequence 08 (the labelled hold-out).
     #[serde(default)]
     pub test: Option<Vec<ScanRange>>,
-    /// Score only this many scans of each range of `test` (each sequence, or each snippet
-    /// `first..=last` of one), evenly spaced and always the same ones, as the paper scores 10
-    /// frames sampled from each test snippet; `None` (the default) scores every scan.
+    /// The paper's test protocol: it scores 10 frames sampled from each test snippet. When set,
+    /// `pccn-eval` scores every scan of `test` and reports, beside those numbers, the metrics
+    /// of this many scans of each snippet (evenly spaced, always the same ones) as the paper's
+    /// protocol. `None` (the default): every scan only.
     #[serde(default)]
     pub test_frames_per_sequence: Option<usize>,
-    /// Keep only the points inside this box (velodyne frame, metres), for training and scoring
-    /// alike; `PaperCrop` is the paper's 160 m x 80 m x 6.4 m around the car.
+    /// Length of a test snippet in scans: each range of `test` is cut into snippets of this many
+    /// consecutive scans (the last one of a range shorter), which `test_frames_per_sequence`
+    /// samples. `None`: each range is one snippet.
+    #[serde(default)]
+    pub test_snippet_scans: Option<usize>,
+    /// Keep only the points inside this box (velodyne frame, metres) in training examples.
+    /// Validation and test score every point of a scan: a model with a voxel grid gives the
+    /// points outside its grid the prediction of the grid's nearest border cell (as it does on
+    /// a user's file), and `pccn-eval` reports how many there are. `PaperCrop` is the box the
+    /// paper gives for the 3D-FCN's grid; cropping the other models' training scans to it is
+    /// our choice.
     #[serde(default)]
     pub crop: Option<CropBox>,
     /// Where the dataset index (point counts and class histograms per scan) is cached (default
@@ -101,6 +111,9 @@ impl Dataset for SemanticKittiDataset {
         check.require(self.test_frames_per_sequence != Some(0), &["dataset", "test_frames_per_sequence"], || {
             "must be at least 1 (or None: every scan)".to_string()
         })?;
+        check.require(self.test_snippet_scans != Some(0), &["dataset", "test_snippet_scans"], || {
+            "must be at least 1 (or None: each range of test is one snippet)".to_string()
+        })?;
         check.data_folder(
             &self.root,
             |r| r.join("sequences").is_dir(),
@@ -142,22 +155,27 @@ impl SegmentationData for SemanticKittiDataset {
             self.val.clone().unwrap_or_else(|| standard(&["10"], Some(10))),
             self.test.clone().unwrap_or_else(|| standard(&["08"], None)),
         ];
-        let (class_map, crop) = (self.class_map, self.crop);
-        let recipe = format!("semantic-kitti {class_map:?} {crop:?}");
-        let fingerprint = |source: &CloudSource| match source {
-            CloudSource::LidarScan { velodyne, label, .. } => file_fingerprint(&[velodyne, label], &recipe),
-            _ => Ok(0),
-        };
+        let class_map = self.class_map;
         let classes = self.class_map.class_map().names.len();
         let mut splits: Vec<Vec<CloudEntry>> = Vec::new();
+        let mut protocol_scans = Vec::new();
         for (split, split_ranges) in ["train", "val", "test"].into_iter().zip(&ranges) {
+            // The crop shapes training examples only; validation and test score whole scans.
+            let crop = if split == "train" { self.crop } else { None };
+            let recipe = format!("semantic-kitti {class_map:?} {crop:?}");
+            let fingerprint = |source: &CloudSource| match source {
+                CloudSource::LidarScan { velodyne, label, .. } => file_fingerprint(&[velodyne, label], &recipe),
+                _ => Ok(0),
+            };
             let mut sources = Vec::new();
             for range in split_ranges {
                 let scans = scans_in(&self.root, range, split)?;
-                let scans = match (split, self.test_frames_per_sequence) {
-                    ("test", Some(count)) => evenly_spaced(scans, count),
-                    _ => scans,
-                };
+                if let ("test", Some(frames)) = (split, self.test_frames_per_sequence) {
+                    let snippet = self.test_snippet_scans.unwrap_or(scans.len()).max(1);
+                    for (start, chunk) in (0..scans.len()).step_by(snippet).map(|a| (a, &scans[a..scans.len().min(a + snippet)])) {
+                        protocol_scans.extend(evenly_spaced(chunk.len(), frames).into_iter().map(|i| sources.len() + start + i));
+                    }
+                }
                 for (frame, velodyne, label) in scans {
                     let name = format!("seq{}_{frame:06}", range.sequence);
                     sources.push((name, CloudSource::LidarScan { velodyne, label, class_map, crop }));
@@ -166,27 +184,31 @@ impl SegmentationData for SemanticKittiDataset {
             splits.push(index_entries(&mut index, sources, fingerprint, classes)?);
         }
         let [train, val, test] = <[Vec<CloudEntry>; 3]>::try_from(splits).expect("three splits");
-        Ok(SegmentationDataset { train, val, test, class_names: self.class_names(), feature_dim: self.recipe().feature_dim() })
+        let test_protocol = self.test_frames_per_sequence.map(|frames| TestProtocol {
+            description: match self.test_snippet_scans {
+                Some(snippet) => format!("the paper's protocol: {frames} scans of each {snippet}-scan snippet of the test ranges"),
+                None => format!("the paper's protocol: {frames} scans of each test range"),
+            },
+            clouds: protocol_scans,
+        });
+        Ok(SegmentationDataset {
+            train,
+            val,
+            test,
+            test_protocol,
+            class_names: self.class_names(),
+            feature_dim: self.recipe().feature_dim(),
+        })
     }
 }
 
-/// `count` of `items`, evenly spaced from the first (`items[i * len / count]`), in order; all of
-/// them when there are no more than `count`.
-fn evenly_spaced<T>(items: Vec<T>, count: usize) -> Vec<T> {
-    let len = items.len();
+/// `count` indices of `0..len`, evenly spaced from the first (`i * len / count`), in order;
+/// all of them when there are no more than `count`.
+fn evenly_spaced(len: usize, count: usize) -> Vec<usize> {
     if len <= count {
-        return items;
+        return (0..len).collect();
     }
-    // Strictly increasing (steps of at least len / count >= 1), so one pass picks them.
-    let mut picked = (0..count).map(|i| i * len / count).peekable();
-    let mut keep = |i: &usize| {
-        let hit = picked.peek() == Some(i);
-        if hit {
-            picked.next();
-        }
-        hit
-    };
-    items.into_iter().enumerate().filter(|(i, _)| keep(i)).map(|(_, item)| item).collect()
+    (0..count).map(|i| i * len / count).collect()
 }
 
 /// `(frame, velodyne file, label file)` of every scan of `range` (of the split `split`), in
@@ -231,10 +253,54 @@ mod tests {
 
     #[test]
     fn evenly_spaced_frames_start_at_the_first_and_cover_the_range() {
-        let frames: Vec<usize> = (0..101).collect();
-        assert_eq!(evenly_spaced(frames.clone(), 10), [0, 10, 20, 30, 40, 50, 60, 70, 80, 90]);
-        assert_eq!(evenly_spaced(frames[..25].to_vec(), 10), [0, 2, 5, 7, 10, 12, 15, 17, 20, 22]);
-        assert_eq!(evenly_spaced(frames[..7].to_vec(), 10), [0, 1, 2, 3, 4, 5, 6], "all of a short snippet");
-        assert_eq!(evenly_spaced(frames[..3].to_vec(), 1), [0]);
+        assert_eq!(evenly_spaced(101, 10), [0, 10, 20, 30, 40, 50, 60, 70, 80, 90]);
+        assert_eq!(evenly_spaced(25, 10), [0, 2, 5, 7, 10, 12, 15, 17, 20, 22]);
+        assert_eq!(evenly_spaced(7, 10), [0, 1, 2, 3, 4, 5, 6], "all of a short snippet");
+        assert_eq!(evenly_spaced(3, 1), [0]);
+    }
+
+    /// A sequence folder of `scans` scans of two points each: one at the origin, one 100 m ahead
+    /// (outside the paper's crop), both labelled car (raw id 10).
+    fn write_sequence(root: &Path, sequence: &str, scans: usize) {
+        let dir = root.join("sequences").join(sequence);
+        std::fs::create_dir_all(dir.join("velodyne")).unwrap();
+        std::fs::create_dir_all(dir.join("labels")).unwrap();
+        let points: [f32; 8] = [0.0, 0.0, 0.0, 0.5, 100.0, 0.0, 0.0, 0.5];
+        let bytes: Vec<u8> = points.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let labels: Vec<u8> = [10u32, 10].iter().flat_map(|v| v.to_le_bytes()).collect();
+        for scan in 0..scans {
+            std::fs::write(dir.join("velodyne").join(format!("{scan:06}.bin")), &bytes).unwrap();
+            std::fs::write(dir.join("labels").join(format!("{scan:06}.label")), &labels).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_test_protocol_samples_each_snippet_and_test_scans_keep_every_point() {
+        let root = std::env::temp_dir().join(format!("pccn-kitti-protocol-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        write_sequence(&root, "00", 2);
+        write_sequence(&root, "08", 7);
+        let range = |sequence: &str| Some(vec![ScanRange { sequence: sequence.into(), first: None, last: None, every: None }]);
+        let dataset = SemanticKittiDataset {
+            root: root.clone(),
+            class_map: DrivingClassMap::Paper7,
+            train: range("00"),
+            val: range("00"),
+            test: range("08"),
+            test_frames_per_sequence: Some(2),
+            test_snippet_scans: Some(3),
+            crop: Some(CropBox::PaperCrop),
+            cache: Some(root.join("cache")),
+        };
+        let listed = dataset.list().unwrap();
+        assert_eq!(listed.test.len(), 7, "the test split holds every scan");
+        let protocol = listed.test_protocol.expect("a protocol");
+        // Snippets 0-2, 3-5 and 6: two scans of each, one of the short last one.
+        assert_eq!(protocol.clouds, [0, 1, 3, 4, 6]);
+        assert!(protocol.description.contains("3-scan snippet"), "{}", protocol.description);
+        assert_eq!(listed.train[0].points, 1, "training scans are cropped");
+        assert_eq!(listed.val[0].points, 2, "validation scores every point");
+        assert_eq!(listed.test[0].points, 2, "test scores every point");
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }

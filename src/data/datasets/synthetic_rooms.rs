@@ -80,6 +80,7 @@ impl SegmentationData for SyntheticRoomsDataset {
             train: split(base, self.train_rooms)?,
             val: split(base + 1, self.val_rooms)?,
             test: split(base + 2, self.test_rooms)?,
+            test_protocol: None,
             class_names: self.class_names(),
             feature_dim: self.recipe().feature_dim(),
         })
