@@ -192,6 +192,7 @@ fn the_lidar_flow_dataset_pairs_consecutive_sweeps_inside_the_crop() {
         test: vec![range(SweepSource::KittiTracking, "0001", None)],
         crop: Some(crop),
         points_per_frame: 4096,
+        test_points_per_frame: Some(4096),
         box_margin: 0.1,
     };
     let splits = dataset.list(pccn::geometry::NeighborWindow::Knn { k: 8 }, 1).unwrap();
@@ -207,6 +208,14 @@ fn the_lidar_flow_dataset_pairs_consecutive_sweeps_inside_the_crop() {
     let sample = splits.sample(pccn::data::Split::Test, 0).unwrap();
     assert_eq!(sample, splits.sample(pccn::data::Split::Test, 0).unwrap());
     assert_eq!((sample.len(), sample.target.len() / 3), (4096, 4096));
+    // The grid is built from the whole sweeps, whatever is drawn.
+    assert_eq!(sample.full_frames, [pair.source.clone(), pair.target.clone()]);
+    // By default the test split scores the flow of every point of the first sweep.
+    dataset.test_points_per_frame = None;
+    let every = dataset.list(pccn::geometry::NeighborWindow::Knn { k: 8 }, 1).unwrap().sample(pccn::data::Split::Test, 0).unwrap();
+    assert_eq!((every.len(), every.target.len()), (pair.len(), pair.target.len()));
+    let training = splits.sample(pccn::data::Split::Train, 0).unwrap();
+    assert_eq!(training.len(), 4096, "training draws points_per_frame");
 
     // A range without two consecutive sweeps is an error naming the sequence.
     dataset.train = vec![SweepRange { first: Some(2), last: Some(3), ..range(SweepSource::SemanticKitti, "00", None) }];

@@ -20,7 +20,7 @@ pub struct FlowBatch {
     pub source_neighbors: NeighborTensors,
     /// Neighbours of every first-frame point among its pair's second frame, `[n, k]`.
     pub cross_neighbors: NeighborTensors,
-    /// Both frames' occupancy `[pairs, 2, X, Y, Z]`, first-frame points in the coarse volume.
+    /// Both whole frames' occupancy `[pairs, 2, X, Y, Z]`, first-frame points in the coarse volume.
     pub voxels: VoxelInput,
     /// `pairs + 1` first-frame point offsets.
     pub offsets: Vec<usize>,
@@ -52,7 +52,8 @@ impl FlowBatch {
             flow.extend_from_slice(&pair.flow);
             offsets.push(source.len() / 3);
         }
-        let frames: Vec<Vec<&[f32]>> = pairs.iter().map(|p| vec![p.source.as_slice(), p.target.as_slice()]).collect();
+        // The occupancy of the whole frames, not of the points drawn from them.
+        let frames: Vec<Vec<&[f32]>> = pairs.iter().map(|p| p.full_frames.iter().map(Vec::as_slice).collect()).collect();
         let points: Vec<&[f32]> = pairs.iter().map(|p| p.source.as_slice()).collect();
         let voxels = VoxelInput::new(grid, &frames, &points, stride, device);
         let (n, m) = (source.len() / 3, target.len() / 3);

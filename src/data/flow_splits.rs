@@ -1,5 +1,6 @@
-//! Scene-flow pairs as an experiment's training and test sets: each frame subsampled on its own,
-//! and the neighbourhoods the flow network convolves over.
+//! Scene-flow pairs as an experiment's training and test sets: each frame subsampled on its own
+//! (or kept whole where the test split scores every point), the whole frames the occupancy
+//! grids are built from, and the neighbourhoods the flow network convolves over.
 
 use super::datasets::TaskData;
 use super::flow_source::{FlowEntry, SensorFrame};
@@ -25,6 +26,9 @@ pub struct FlowSample {
     pub source_neighbors: Neighborhood,
     /// Neighbours of every first-frame point among the second frame.
     pub cross_neighbors: Neighborhood,
+    /// Every point of both frames (`[n0, 3]`, `[m0, 3]`, not only those drawn): the voxel
+    /// networks' occupancy grids are built from them.
+    pub full_frames: [Vec<f32>; 2],
 }
 
 impl FlowSample {
@@ -47,8 +51,10 @@ pub struct FlowSplits {
     pub train: Vec<FlowEntry>,
     /// Held-out pairs.
     pub test: Vec<FlowEntry>,
-    /// Points drawn from each frame.
+    /// Points drawn from each training frame.
     pub points_per_frame: usize,
+    /// Points drawn from each test frame; `None`: every point is scored.
+    pub test_points: Option<usize>,
     /// The neighbourhoods searched.
     pub window: NeighborWindow,
     /// Seed of the samples.
@@ -70,12 +76,12 @@ impl FlowSplits {
     /// Pair `i` of `split` read, subsampled (the same points every time) and its neighbourhoods
     /// found.
     pub fn sample(&self, split: super::Split, i: usize) -> Result<FlowSample> {
-        let salt = match split {
-            super::Split::Train => 1,
-            super::Split::Val | super::Split::Test => 2,
+        let (salt, points) = match split {
+            super::Split::Train => (1, Some(self.points_per_frame)),
+            super::Split::Val | super::Split::Test => (2, self.test_points),
         };
         let pair = self.get(split)[i].read()?;
-        flow_sample(&pair, self.points_per_frame, self.window, self.seed ^ salt ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        flow_sample(&pair, points, self.window, self.seed ^ salt ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
     }
 }
 
@@ -84,10 +90,13 @@ fn gather(points: &[f32], picked: &[usize]) -> Vec<f32> {
 }
 
 /// A pair with `points` points drawn from each frame (independently, each draw in the Morton
-/// order of its points, as segmentation examples), its neighbourhoods found.
-pub fn flow_sample(pair: &FlowPair, points: usize, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
-    let from_source = in_spatial_order(&pair.source, sample_indices(pair.len(), points, seed));
-    let from_target = in_spatial_order(&pair.target, sample_indices(pair.target.len() / 3, points, seed ^ 0x5851_F42D_4C95_7F2D));
+/// order of its points, as segmentation examples; `None`: every point, in that order), its
+/// neighbourhoods found, its whole frames kept for the occupancy grid.
+pub fn flow_sample(pair: &FlowPair, points: Option<usize>, window: NeighborWindow, seed: u64) -> Result<FlowSample> {
+    let m = pair.target.len() / 3;
+    let draw = |n: usize, seed: u64| sample_indices(n, points.unwrap_or(n), seed);
+    let from_source = in_spatial_order(&pair.source, draw(pair.len(), seed));
+    let from_target = in_spatial_order(&pair.target, draw(m, seed ^ 0x5851_F42D_4C95_7F2D));
     let source = gather(&pair.source, &from_source);
     let target = gather(&pair.target, &from_target);
     let flow = gather(&pair.flow, &from_source);
@@ -96,7 +105,8 @@ pub fn flow_sample(pair: &FlowPair, points: usize, window: NeighborWindow, seed:
     let named = |e: crate::geometry::NeighborError| PccnError::format(&pair.name, e.to_string());
     let source_neighbors = search_neighbors(&own, &own, window).map_err(named)?;
     let cross_neighbors = search_neighbors(&other, &own, window).map_err(named)?;
-    Ok(FlowSample { name: pair.name.clone(), source, target, flow, source_neighbors, cross_neighbors })
+    let full_frames = [pair.source.clone(), pair.target.clone()];
+    Ok(FlowSample { name: pair.name.clone(), source, target, flow, source_neighbors, cross_neighbors, full_frames })
 }
 
 /// Lists the experiment's pairs (see the dataset's [`FlowData::list`](super::datasets::FlowData::list)).
@@ -123,7 +133,7 @@ mod tests {
         let target: Vec<f32> = source.iter().map(|x| x + 0.25).collect();
         let flow: Vec<f32> = (0..n).flat_map(|i| [i as f32, 0.0, 0.0]).collect();
         let pair = FlowPair { name: "grid".into(), source: source.clone(), target, flow };
-        let sample = flow_sample(&pair, 300, NeighborWindow::Knn { k: 4 }, 3).unwrap();
+        let sample = flow_sample(&pair, Some(300), NeighborWindow::Knn { k: 4 }, 3).unwrap();
         for (frame, points) in [("source", &sample.source), ("target", &sample.target)] {
             let order = spatial_order(points, 3);
             assert!(order.iter().enumerate().all(|(row, &old)| row == old as usize), "{frame} not in Morton order");
@@ -131,6 +141,23 @@ mod tests {
         for (p, f) in sample.source.chunks_exact(3).zip(sample.flow.chunks_exact(3)) {
             let i = f[0] as usize;
             assert_eq!(p, &source[i * 3..i * 3 + 3], "the flow of point {i} went to another point");
+        }
+    }
+
+    #[test]
+    fn an_unsampled_pair_keeps_every_point_and_every_sample_its_whole_frames() {
+        let n = 500;
+        let source: Vec<f32> = (0..n).flat_map(|i| [(i * 37 % n) as f32 % 25.0, (i * 37 % n / 25) as f32, 0.5]).collect();
+        let target: Vec<f32> = source.iter().map(|x| x + 0.25).collect();
+        let flow = vec![0.25; source.len()];
+        let pair = FlowPair { name: "grid".into(), source: source.clone(), target: target.clone(), flow };
+        let every = flow_sample(&pair, None, NeighborWindow::Knn { k: 4 }, 3).unwrap();
+        assert_eq!(every.len(), n, "every first-frame point is scored");
+        assert_eq!(every.target.len(), target.len());
+        let drawn = flow_sample(&pair, Some(100), NeighborWindow::Knn { k: 4 }, 3).unwrap();
+        assert_eq!(drawn.len(), 100);
+        for sample in [&every, &drawn] {
+            assert_eq!(sample.full_frames, [source.clone(), target.clone()], "the grid sees the whole frames");
         }
     }
 }

@@ -311,6 +311,7 @@ mod tests {
                 NeighborWindow::Knn { k: 4 },
             )
             .unwrap(),
+            full_frames: [source.clone(), target.clone()],
             source,
             target,
         };

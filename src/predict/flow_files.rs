@@ -37,7 +37,8 @@ pub fn predict_table_flow(
     let source_neighbors = search_neighbors(&own, &own, window).map_err(|e| PccnError::format(&first.path, e.to_string()))?;
     let cross_neighbors = search_neighbors(&other, &own, window).map_err(|e| PccnError::format(&second.path, e.to_string()))?;
     let name = first.path.file_stem().map_or_else(|| "frame".to_string(), |s| s.to_string_lossy().into_owned());
-    let mut sample = FlowSample { name, flow: vec![0.0; source.len()], source, target, source_neighbors, cross_neighbors };
+    let full_frames = [source.clone(), target.clone()];
+    let mut sample = FlowSample { name, flow: vec![0.0; source.len()], source, target, source_neighbors, cross_neighbors, full_frames };
     sample.flow = predict_flow(model, std::slice::from_ref(&sample), 1, grid, device).pop().expect("one pair in, one flow out");
     Ok(sample)
 }

@@ -53,9 +53,10 @@ pub fn shift_second_frame(pair: &FlowSample, shift: f32, window: NeighborWindow,
     let moved = |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).flat_map(|p| [p[0] + t[0], p[1] + t[1], p[2] + t[2]]).collect() };
     let target = moved(&pair.target);
     let flow = moved(&pair.flow);
+    let full_frames = [pair.full_frames[0].clone(), moved(&pair.full_frames[1])];
     let cross_neighbors = search_neighbors(&CloudBatch::single(target.clone(), 3), &CloudBatch::single(pair.source.clone(), 3), window)
         .map_err(|e| crate::PccnError::format(&pair.name, e.to_string()))?;
-    Ok(FlowSample { target, flow, cross_neighbors, ..pair.clone() })
+    Ok(FlowSample { target, flow, cross_neighbors, full_frames, ..pair.clone() })
 }
 
 impl TrainingTask for FlowTask<'_> {
@@ -129,7 +130,9 @@ mod tests {
         let target = vec![0.5, 0.0, 0.0, 1.5, 0.0, 0.0, 0.5, 2.0, 0.0];
         let flow = vec![0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0];
         let none = Neighborhood { indices: vec![], valid: vec![], queries: 0, k: 1 };
-        let pair = FlowSample { name: "p".into(), source, target, flow, source_neighbors: none.clone(), cross_neighbors: none };
+        let full_frames = [source.clone(), target.clone()];
+        let pair =
+            FlowSample { name: "p".into(), source, target, flow, source_neighbors: none.clone(), cross_neighbors: none, full_frames };
         let moved = shift_second_frame(&pair, 1.0, NeighborWindow::Knn { k: 2 }, 9).unwrap();
         let delta: Vec<f32> = moved.target.iter().zip(&pair.target).map(|(a, b)| a - b).collect();
         let flow_delta: Vec<f32> = moved.flow.iter().zip(&pair.flow).map(|(a, b)| a - b).collect();

@@ -147,7 +147,8 @@ pub(super) fn draw_flow_inputs(opts: &NetworkDump, stride: usize) -> Result<Flow
         let other = CloudBatch::single(target.clone(), 3);
         let source_neighbors = search_neighbors(&own, &own, window)?;
         let cross_neighbors = search_neighbors(&other, &own, window)?;
-        pairs.push(FlowSample { name: format!("pair-{p}"), source, target, flow, source_neighbors, cross_neighbors });
+        let full_frames = [source.clone(), target.clone()];
+        pairs.push(FlowSample { name: format!("pair-{p}"), source, target, flow, source_neighbors, cross_neighbors, full_frames });
     }
     Ok(FlowInputs { pairs, grid, stride })
 }

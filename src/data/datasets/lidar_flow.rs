@@ -38,9 +38,14 @@ pub struct LidarFlowDataset {
     /// the paper's 3D-FCN grid, as for driving segmentation; applying it to the points is ours).
     #[serde(default = "paper_crop")]
     pub crop: Option<CropBox>,
-    /// Points drawn from each sweep, independently.
+    /// Points drawn from each training sweep, independently (the occupancy grid is built from
+    /// every point of both sweeps).
     #[serde(default = "default_points_per_frame")]
     pub points_per_frame: usize,
+    /// Points drawn from each test sweep; `None` (the default) scores the flow of every point of
+    /// the first sweep, as the paper estimates "the 3D motion field for each point".
+    #[serde(default)]
+    pub test_points_per_frame: Option<usize>,
     /// Metres added to every side of a tracked box when finding the object's points (ours: the
     /// boxes are tight and the sweeps' points on an object's surface fall just outside).
     #[serde(default = "default_box_margin")]
@@ -169,6 +174,9 @@ impl Dataset for LidarFlowDataset {
         check.require(self.points_per_frame >= 64, &["dataset", "points_per_frame"], || {
             format!("must be at least 64, got {}", self.points_per_frame)
         })?;
+        check.require(self.test_points_per_frame.is_none_or(|n| n >= 64), &["dataset", "test_points_per_frame"], || {
+            format!("must be at least 64 (or None: every point), got {:?}", self.test_points_per_frame)
+        })?;
         check.require(self.box_margin.is_finite() && self.box_margin >= 0.0, &["dataset", "box_margin"], || {
             format!("must be zero or positive metres, got {}", self.box_margin)
         })?;
@@ -216,6 +224,7 @@ impl FlowData for LidarFlowDataset {
             train: self.pairs(&self.train)?,
             test: self.pairs(&self.test)?,
             points_per_frame: self.points_per_frame,
+            test_points: self.test_points_per_frame,
             window,
             seed,
             frame: SensorFrame::Lidar,

@@ -78,7 +78,9 @@ impl FlowData for SceneFlowDataset {
             (Some(dir), None) => pair_folders(dir)?,
             (None, None) => pair_folders(&root.parent().map(|p| p.join("val")).unwrap_or_else(|| "val".into()))?,
         };
-        Ok(FlowSplits { train, test, points_per_frame: self.points_per_frame, window, seed, frame: SensorFrame::Camera })
+        // FlyingThings3D is scored on drawn points, as HPLFlowNet's protocol does.
+        let points = self.points_per_frame;
+        Ok(FlowSplits { train, test, points_per_frame: points, test_points: Some(points), window, seed, frame: SensorFrame::Camera })
     }
 
     fn describe(&self) -> Result<String> {
