@@ -6,11 +6,14 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use pccn::bench::{KittiSynth, S3DIS_RELEASE, S3disSynth, SCAN_THING_IDS, ScanGenerator, plan_rooms, write_synthetic_kitti};
-use pccn::config::{Experiment, Overrides};
+use pccn::bench::{
+    KittiSynth, MODELNET40_CLASSES, MODELNET40_RELEASE, S3DIS_RELEASE, S3disSynth, SCAN_THING_IDS, ScanGenerator, TRACKING_SEQUENCES,
+    plan_rooms, write_synthetic_kitti,
+};
+use pccn::config::{Experiment, FieldSetting, Overrides};
 use pccn::data::{
-    ClassMap, IGNORE_LABEL, INDOOR_CLASSES, RoomGenerator, list_segmentation, read_poses, read_s3dis_room, read_scan,
-    read_velodyne_to_camera, velodyne_motion,
+    ClassMap, IGNORE_LABEL, INDOOR_CLASSES, RoomGenerator, list_segmentation, load_flow, load_shapes, read_poses, read_s3dis_room,
+    read_scan, read_velodyne_to_camera, velodyne_motion,
 };
 
 fn synth(args: &[&str]) -> std::process::Output {
@@ -179,5 +182,63 @@ fn the_shipped_configs_find_their_splits_in_synthetic_data() {
     let experiment = Experiment::from_source(&path, &text, &overrides).unwrap();
     let splits = list_segmentation(&experiment).unwrap();
     assert_eq!((splits.train.len(), splits.test.len()), (1, 1));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_lidar_flow_and_modelnet40_configs_find_their_data_in_synthetic_layouts() {
+    let dir = common::temp_dir("synth-tracking-modelnet");
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+
+    // KITTI tracking: two frames of every sequence 0000-0020 (the default), one pair each.
+    let tracking = dir.join("tracking");
+    let output =
+        synth(&["--dataset", "kitti-tracking", "--out", tracking.to_str().unwrap(), "--clouds", "2", "--points", "4000", "--quiet"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let line: serde_json::Value = serde_json::from_slice(&output.stdout).expect("one JSON line");
+    assert_eq!(line["clouds"], 2 * TRACKING_SEQUENCES.len());
+    assert_eq!(line["files"], 5 * TRACKING_SEQUENCES.len(), "two sweeps, calib, oxts and label_02 per sequence");
+    let on_disk = files(&tracking);
+    assert_eq!(line["bytes"], on_disk.iter().map(|f| f.1).sum::<u64>());
+    for sub in ["velodyne/0020/000001.bin", "oxts/0000.txt", "label_02/0017.txt", "calib/0009.txt"] {
+        assert!(tracking.join("training").join(sub).is_file(), "{sub}");
+    }
+    let root = tracking.join("training").display().to_string();
+    let setting: FieldSetting = format!("dataset.kitti_tracking=\"{root}\"").parse().unwrap();
+    let overrides = Overrides { set: vec![setting], ..Overrides::default() };
+    let experiment = Experiment::load(&manifest.join("configs/lidar_flow_fcn.ron"), &overrides).unwrap();
+    let splits = load_flow(&experiment).unwrap();
+    assert_eq!((splits.train.len(), splits.test.len()), (17, 4), "pairs of 0000-0016 and of 0017-0020");
+    let pair = splits.test[0].read().unwrap();
+    assert!(pair.len() > 1_000, "the paper's crop keeps most of a sweep: {} points", pair.len());
+    let mean_x = pair.flow.chunks_exact(3).map(|f| f[0] as f64).sum::<f64>() / pair.len() as f64;
+    assert!((-1.3..-0.7).contains(&mean_x), "the scene comes towards the car at about 1 m per sweep: {mean_x}");
+
+    // A sequence name that is not four digits is refused.
+    let bad = synth(&[
+        "--dataset",
+        "kitti-tracking",
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+        "--clouds",
+        "1",
+        "--sequences",
+        "17",
+        "--quiet",
+    ]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("four digits"), "{stderr}");
+
+    // ModelNet40: one mesh per class in each split.
+    let modelnet = dir.join("modelnet");
+    let output = synth(&["--dataset", "modelnet40", "--out", modelnet.to_str().unwrap(), "--clouds", "1", "--quiet"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let line: serde_json::Value = serde_json::from_slice(&output.stdout).expect("one JSON line");
+    assert_eq!((line["clouds"].as_u64(), line["files"].as_u64()), (Some(80), Some(80)));
+    let overrides = Overrides { data_root: Some(modelnet.join(MODELNET40_RELEASE)), ..Overrides::default() };
+    let experiment = Experiment::load(&manifest.join("configs/modelnet40.ron"), &overrides).unwrap();
+    let shapes = load_shapes(&experiment).unwrap();
+    assert_eq!((shapes.train.len(), shapes.test.len()), (40, 40));
+    assert_eq!(shapes.class_names, MODELNET40_CLASSES.map(String::from).to_vec());
     std::fs::remove_dir_all(&dir).ok();
 }

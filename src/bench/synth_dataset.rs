@@ -9,6 +9,9 @@
 //!   three decimals and 0-255 colours, rooms from [`RoomGenerator`] placed side by side in
 //!   their area's frame.
 //!
+//! - KITTI tracking (`synth_tracking.rs`): `OUT/training/{velodyne,oxts,label_02,calib}`.
+//! - ModelNet40 (`synth_modelnet.rs`): `OUT/ModelNet40/<class>/{train,test}/<class>_NNNN.off`.
+//!
 //! Every file is written atomically, and a run refuses an output folder that holds anything.
 
 use std::collections::BTreeSet;
@@ -19,6 +22,8 @@ use rayon::prelude::*;
 use serde_json::json;
 
 use super::round2;
+use super::synth_modelnet::{ModelNetSynth, write_synthetic_modelnet};
+use super::synth_tracking::{TRACKING_SEQUENCES, TrackingSynth, write_synthetic_tracking};
 use super::synthetic_scan::{FRAME_SECONDS, ScanGenerator};
 use crate::data::{INDOOR_CLASSES, RoomGenerator, SegmentationCloud};
 use crate::error::{PccnError, Result};
@@ -63,6 +68,10 @@ pub enum SynthDataset {
     S3dis,
     /// SemanticKITTI: velodyne scans with per-point labels.
     SemanticKitti,
+    /// KITTI tracking (`training/`): sweeps, oxts poses, tracklets and calibration.
+    KittiTracking,
+    /// ModelNet40: `.off` meshes of the 40 classes.
+    Modelnet40,
 }
 
 impl SynthDataset {
@@ -71,7 +80,20 @@ impl SynthDataset {
         match self {
             SynthDataset::S3dis => "s3dis",
             SynthDataset::SemanticKitti => "semantic-kitti",
+            SynthDataset::KittiTracking => "kitti-tracking",
+            SynthDataset::Modelnet40 => "modelnet40",
         }
+    }
+
+    /// The sequences written when none are given: SemanticKITTI's 00-10, KITTI tracking's
+    /// 0000-0020; none for the others.
+    pub fn default_sequences(self) -> Vec<String> {
+        let names: &[&str] = match self {
+            SynthDataset::SemanticKitti => &KITTI_SEQUENCES,
+            SynthDataset::KittiTracking => &TRACKING_SEQUENCES,
+            SynthDataset::S3dis | SynthDataset::Modelnet40 => &[],
+        };
+        names.iter().map(|s| s.to_string()).collect()
     }
 }
 
@@ -82,14 +104,29 @@ pub struct SynthBench {
     pub dataset: SynthDataset,
     /// An empty or new folder.
     pub out: PathBuf,
-    /// Scans or rooms.
+    /// SemanticKITTI: scans in all; S3DIS: rooms; KITTI tracking: frames per sequence;
+    /// ModelNet40: meshes per class in each split.
     pub clouds: usize,
-    /// Points per cloud; by default [`DEFAULT_SCAN_POINTS`] or drawn in [`DEFAULT_ROOM_POINTS`].
+    /// Points per cloud (vertices per mesh); by default [`DEFAULT_SCAN_POINTS`] per scan or
+    /// sweep, drawn in [`DEFAULT_ROOM_POINTS`] per room, drawn per mesh.
     pub points: Option<usize>,
     /// Seed of everything generated.
     pub seed: u64,
-    /// SemanticKITTI sequences the scans are spread over (ignored for S3DIS).
-    pub sequences: Vec<String>,
+    /// SemanticKITTI or KITTI tracking sequences (ignored for the others); `None`:
+    /// [`SynthDataset::default_sequences`].
+    pub sequences: Option<Vec<String>>,
+}
+
+impl SynthBench {
+    /// The clouds (scans, rooms, sweeps or meshes) the run writes: what its progress counts.
+    pub fn total_clouds(&self) -> usize {
+        let sequences = self.sequences.as_ref().map_or_else(|| self.dataset.default_sequences().len(), Vec::len);
+        match self.dataset {
+            SynthDataset::S3dis | SynthDataset::SemanticKitti => self.clouds,
+            SynthDataset::KittiTracking => self.clouds * sequences,
+            SynthDataset::Modelnet40 => self.clouds * 2 * super::MODELNET40_CLASSES.len(),
+        }
+    }
 }
 
 /// What a run wrote.
@@ -108,7 +145,7 @@ pub struct SynthSummary {
 }
 
 impl SynthSummary {
-    fn add_file(&mut self, bytes: usize) {
+    pub(super) fn add_file(&mut self, bytes: usize) {
         self.files += 1;
         self.bytes += bytes as u64;
     }
@@ -118,15 +155,25 @@ impl SynthSummary {
 /// JSON line of the run.
 pub fn run_synth_bench(opts: &SynthBench, progress: &(dyn Fn() + Sync)) -> Result<serde_json::Value> {
     let start = Instant::now();
+    let sequences = opts.sequences.clone().unwrap_or_else(|| opts.dataset.default_sequences());
     let summary = match opts.dataset {
         SynthDataset::SemanticKitti => {
             let points_per_scan = opts.points.unwrap_or(DEFAULT_SCAN_POINTS);
-            let spec = KittiSynth { scans: opts.clouds, points_per_scan, sequences: opts.sequences.clone(), seed: opts.seed };
+            let spec = KittiSynth { scans: opts.clouds, points_per_scan, sequences, seed: opts.seed };
             write_synthetic_kitti(&opts.out, &spec, progress)?
         }
         SynthDataset::S3dis => {
             let spec = S3disSynth { rooms: opts.clouds, points_per_room: opts.points, seed: opts.seed };
             write_synthetic_s3dis(&opts.out, &spec, progress)?
+        }
+        SynthDataset::KittiTracking => {
+            let points_per_sweep = opts.points.unwrap_or(DEFAULT_SCAN_POINTS);
+            let spec = TrackingSynth { frames: opts.clouds, points_per_sweep, sequences, seed: opts.seed };
+            write_synthetic_tracking(&opts.out, &spec, progress)?
+        }
+        SynthDataset::Modelnet40 => {
+            let spec = ModelNetSynth { meshes_per_split: opts.clouds, vertices: opts.points, seed: opts.seed };
+            write_synthetic_modelnet(&opts.out, &spec, progress)?
         }
     };
     let seconds = start.elapsed().as_secs_f64();
@@ -385,7 +432,7 @@ fn write_room(root: &Path, plan: &RoomPlan, cloud: &SegmentationCloud, summary: 
 
 /// Creates `out` if needed; refuses a folder that already holds anything, so a run never mixes
 /// with or overwrites other data.
-fn prepare_out(out: &Path) -> Result<()> {
+pub(super) fn prepare_out(out: &Path) -> Result<()> {
     match std::fs::read_dir(out) {
         Ok(mut entries) => {
             if entries.next().is_some() {
@@ -401,7 +448,7 @@ fn prepare_out(out: &Path) -> Result<()> {
     create_dir(out)
 }
 
-fn create_dir(dir: &Path) -> Result<()> {
+pub(super) fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))
 }
 
@@ -424,12 +471,12 @@ fn sequence_numbers(sequences: &[String]) -> Result<Vec<u32>> {
 }
 
 /// `total` split into `parts` counts as even as possible, the first ones taking one more.
-fn spread(total: usize, parts: usize) -> Vec<usize> {
+pub(super) fn spread(total: usize, parts: usize) -> Vec<usize> {
     (0..parts).map(|i| total / parts + usize::from(i < total % parts)).collect()
 }
 
 /// `v` as C's `%.{digits}e` writes it (`1.000000e+00`), as the KITTI text files hold numbers.
-fn sci(v: f64, digits: usize) -> String {
+pub(super) fn sci(v: f64, digits: usize) -> String {
     let text = format!("{v:.digits$e}");
     let (mantissa, exponent) = text.split_once('e').expect("an exponent");
     let exponent: i32 = exponent.parse().expect("an integer exponent");

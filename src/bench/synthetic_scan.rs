@@ -169,18 +169,7 @@ impl ScanGenerator {
     pub fn scan(&self, sequence: u32, frame: u32) -> SyntheticScan {
         let street = Street::new(self.seed, sequence);
         let sensor = street.sensor(frame);
-        let mut primitives = Vec::new();
-        let first = ((sensor[0] - MAX_RANGE) / TILE).floor() as i64 - 1;
-        let last = ((sensor[0] + MAX_RANGE) / TILE).floor() as i64 + 1;
-        for tile in first..=last {
-            street.tile(tile, &mut primitives);
-        }
-        street.movers(frame, &mut primitives);
-        let primitives: Vec<Primitive> = primitives
-            .into_iter()
-            .map(|p| Primitive { shape: p.shape.translated(sensor), ..p })
-            .filter(|p| p.shape.distance() < MAX_RANGE)
-            .collect();
+        let primitives: Vec<Primitive> = street.primitives(frame).into_iter().filter(|p| p.shape.distance() < MAX_RANGE).collect();
         let bins = azimuth_bins(&primitives);
         let frame_seed = mix(street.seed, 0xF4A3_0000 + frame as u64);
         let phase = SplitMix64::new(frame_seed).uniform();
@@ -213,10 +202,104 @@ impl ScanGenerator {
         scan
     }
 
+    /// The things (objects whose points carry an instance id) of frame `frame` of `sequence`
+    /// whose box comes within `range` metres of the sensor, in the sensor frame, in the order
+    /// the street draws them: the parked things tile by tile, then the moving ones.
+    ///
+    /// Each is the box around its parts, so every point [`ScanGenerator::scan`] labels with its
+    /// instance lies in it (up to the range noise), and between frames a thing's points move as
+    /// its box does.
+    pub fn things(&self, sequence: u32, frame: u32, range: f32) -> Vec<SceneThing> {
+        let street = Street::new(self.seed, sequence);
+        let mut things: Vec<SceneThing> = Vec::new();
+        for p in street.primitives(frame) {
+            let instance = p.label >> 16;
+            if instance == 0 {
+                continue;
+            }
+            let (min, max) = p.shape.bounds();
+            let semantic = (p.label & 0xFFFF) as u16;
+            // Parts of one thing come one after the other and touch; two things never share
+            // an id and touch.
+            match things.last_mut() {
+                Some(last) if last.instance == instance && last.touches(min, max) => last.add(semantic, min, max),
+                _ => {
+                    let heading = match instance.checked_sub(MOVER_INSTANCES).and_then(|i| street.movers.get(i as usize)) {
+                        Some(m) if m.speed < 0.0 => std::f32::consts::PI,
+                        _ => 0.0,
+                    };
+                    let moving = instance >= MOVER_INSTANCES;
+                    things.push(SceneThing { instance, kind: ThingKind::of(semantic), moving, heading, min, max });
+                }
+            }
+        }
+        things.retain(|t| Shape::Box { min: t.min, max: t.max }.distance() < range);
+        things
+    }
+
     /// The sensor's distance driven along x at `frame` of `sequence`, metres from frame 0.
     pub fn sensor_x(&self, sequence: u32, frame: u32) -> f32 {
         let street = Street::new(self.seed, sequence);
         street.sensor(frame)[0] - street.sensor(0)[0]
+    }
+}
+
+/// What kind of thing a [`SceneThing`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ThingKind {
+    /// A parked or moving car.
+    Car,
+    /// A standing or walking person.
+    Pedestrian,
+    /// A person riding a bicycle.
+    Cyclist,
+    /// A parked bicycle.
+    Bicycle,
+}
+
+impl ThingKind {
+    fn of(semantic: u16) -> Self {
+        match semantic {
+            CAR | MOVING_CAR => ThingKind::Car,
+            PERSON | MOVING_PERSON => ThingKind::Pedestrian,
+            BICYCLIST | MOVING_BICYCLIST => ThingKind::Cyclist,
+            _ => ThingKind::Bicycle,
+        }
+    }
+}
+
+/// One thing of a scan: an axis-aligned box in the sensor frame (x forward, y left, z up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneThing {
+    /// The instance id its points carry (the upper 16 bits of their labels), the same in every
+    /// frame of the sequence.
+    pub instance: u32,
+    /// What it is (a bicycle with a rider is a cyclist).
+    pub kind: ThingKind,
+    /// Whether it moves through the sequence (parked things do not).
+    pub moving: bool,
+    /// The direction it faces (and moves in, if it moves) about z: 0 along +x, π along -x.
+    pub heading: f32,
+    /// The box's lowest corner, metres.
+    pub min: [f32; 3],
+    /// The box's highest corner, metres.
+    pub max: [f32; 3],
+}
+
+impl SceneThing {
+    /// Whether a part's box touches this one's (a person's head floats 1 cm above its body).
+    fn touches(&self, min: [f32; 3], max: [f32; 3]) -> bool {
+        (0..3).all(|i| min[i] <= self.max[i] + 0.05 && max[i] >= self.min[i] - 0.05)
+    }
+
+    fn add(&mut self, semantic: u16, min: [f32; 3], max: [f32; 3]) {
+        if matches!(ThingKind::of(semantic), ThingKind::Cyclist) {
+            self.kind = ThingKind::Cyclist;
+        }
+        for i in 0..3 {
+            self.min[i] = self.min[i].min(min[i]);
+            self.max[i] = self.max[i].max(max[i]);
+        }
     }
 }
 
@@ -261,6 +344,15 @@ impl Shape {
             Shape::Cylinder { x, y, radius, z0, z1 } => {
                 Shape::Cylinder { x: x - origin[0], y: y - origin[1], radius, z0: z0 - origin[2], z1: z1 - origin[2] }
             }
+        }
+    }
+
+    /// The axis-aligned box around the shape: lowest and highest corner.
+    fn bounds(&self) -> ([f32; 3], [f32; 3]) {
+        match *self {
+            Shape::Box { min, max } => (min, max),
+            Shape::Sphere { centre: c, radius: r } => ([c[0] - r, c[1] - r, c[2] - r], [c[0] + r, c[1] + r, c[2] + r]),
+            Shape::Cylinder { x, y, radius, z0, z1 } => ([x - radius, y - radius, z0], [x + radius, y + radius, z1]),
         }
     }
 
@@ -488,6 +580,20 @@ impl Street {
     /// The sensor at `frame`: in the right-hand lane, 1.73 m up.
     fn sensor(&self, frame: u32) -> [f32; 3] {
         [frame as f32 * self.speed, -0.5 * self.lanes_half, SENSOR_HEIGHT]
+    }
+
+    /// Everything near the sensor at `frame`, in the sensor frame: the tiles within range,
+    /// then the moving things.
+    fn primitives(&self, frame: u32) -> Vec<Primitive> {
+        let sensor = self.sensor(frame);
+        let mut primitives = Vec::new();
+        let first = ((sensor[0] - MAX_RANGE) / TILE).floor() as i64 - 1;
+        let last = ((sensor[0] + MAX_RANGE) / TILE).floor() as i64 + 1;
+        for tile in first..=last {
+            self.tile(tile, &mut primitives);
+        }
+        self.movers(frame, &mut primitives);
+        primitives.into_iter().map(|p| Primitive { shape: p.shape.translated(sensor), ..p }).collect()
     }
 
     /// The static things of tile `tile` (x in `[tile, tile + 1) * TILE`).

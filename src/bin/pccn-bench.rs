@@ -240,27 +240,34 @@ enum Command {
         #[arg(long)]
         reorder: bool,
     },
-    /// Write a synthetic dataset at full size in the original on-disk layout of S3DIS or
-    /// SemanticKITTI, for testing and timing the readers without the real data.
+    /// Write a synthetic dataset at full size in the original on-disk layout of S3DIS,
+    /// SemanticKITTI, KITTI tracking or ModelNet40, for testing and timing the readers and the
+    /// experiments without the real data.
     Synth {
-        /// The layout: S3DIS rooms of annotated text files, or SemanticKITTI scans and labels.
+        /// The layout: S3DIS rooms of annotated text files (OUT/Stanford3dDataset_v1.2_Aligned_Version),
+        /// SemanticKITTI scans and labels (OUT/sequences), KITTI tracking sweeps, oxts, tracklets
+        /// and calibration (OUT/training), or ModelNet40 meshes (OUT/ModelNet40).
         #[arg(long, value_enum)]
         dataset: SynthDataset,
         /// A new or empty folder (a folder holding anything is refused).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Scans or rooms to write.
+        /// semantic-kitti: scans in all, spread over the sequences; s3dis: rooms; kitti-tracking:
+        /// frames per sequence; modelnet40: meshes per class in each of train and test.
         #[arg(long)]
         clouds: usize,
-        /// Points per cloud [default: about 120,000 per scan; per room drawn in 0.5-2 million].
+        /// Points per cloud [default: about 120,000 per scan or sweep; per room drawn in 0.5-2
+        /// million]; modelnet40: vertices per mesh [default: drawn in 300-10,000].
         #[arg(long)]
         points: Option<usize>,
         /// Seed of everything generated.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// SemanticKITTI sequences the scans are spread over, evenly, in this order.
-        #[arg(long, value_delimiter = ',', default_value = "00,01,02,03,04,05,06,07,08,09,10")]
-        sequences: Vec<String>,
+        /// semantic-kitti: the sequences the scans are spread over, evenly, in this order
+        /// [default: 00-10]; kitti-tracking: the four-digit sequences written [default:
+        /// 0000-0020].
+        #[arg(long, value_delimiter = ',')]
+        sequences: Option<Vec<String>>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -411,12 +418,13 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
         Command::Synth { dataset, out, clouds, points, seed, sequences, quiet } => {
             anyhow::ensure!(clouds > 0, "--clouds must be at least 1");
             anyhow::ensure!(points != Some(0), "--points must be at least 1");
-            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(clouds as u64) };
+            let opts = SynthBench { dataset, out, clouds, points, seed, sequences };
+            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(opts.total_clouds() as u64) };
             bar.set_style(
                 ProgressStyle::with_template(&format!("{} {{pos}}/{{len}} [{{bar:30}}] {{elapsed_precise}} eta {{eta}}", dataset.name()))
                     .expect("a valid template"),
             );
-            let line = run_synth_bench(&SynthBench { dataset, out, clouds, points, seed, sequences }, &|| bar.inc(1))?;
+            let line = run_synth_bench(&opts, &|| bar.inc(1))?;
             bar.finish_and_clear();
             if let Some(empty) = empty_sequences(&line) {
                 eprintln!("note: {empty} got no scan (fewer --clouds than --sequences); a config whose splits name them will not load");
