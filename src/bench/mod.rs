@@ -13,6 +13,7 @@ mod network_dump;
 mod s3dis_parse;
 mod synth_dataset;
 mod synth_modelnet;
+mod synth_output;
 mod synth_tracking;
 mod synthetic_mesh;
 mod synthetic_scan;
@@ -29,9 +30,10 @@ pub use network_dump::{DumpModel, NetworkDump, run_network_dump};
 pub use s3dis_parse::{S3disParseBench, run_s3dis_parse_bench};
 pub use synth_dataset::{
     DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, RoomPlan, S3DIS_RELEASE, S3disSynth, SynthBench, SynthDataset,
-    SynthSummary, plan_rooms, run_synth_bench, write_synthetic_kitti, write_synthetic_s3dis,
+    plan_rooms, run_synth_bench, write_synthetic_kitti, write_synthetic_s3dis,
 };
 pub use synth_modelnet::{MODELNET40_RELEASE, ModelNetSynth, write_synthetic_modelnet};
+pub use synth_output::SynthSummary;
 pub use synth_tracking::{TRACKING_LABEL_RANGE, TRACKING_SEQUENCES, TrackingSynth, write_synthetic_tracking};
 pub use synthetic_mesh::{DEFAULT_MESH_VERTICES, MODELNET40_CLASSES, MeshGenerator, PolygonMesh};
 pub use synthetic_scan::{

@@ -23,6 +23,7 @@ use serde_json::json;
 
 use super::round2;
 use super::synth_modelnet::{ModelNetSynth, write_synthetic_modelnet};
+use super::synth_output::{SynthSummary, create_dir, prepare_out, sci, spread};
 use super::synth_tracking::{TRACKING_SEQUENCES, TrackingSynth, write_synthetic_tracking};
 use super::synthetic_scan::{FRAME_SECONDS, ScanGenerator};
 use crate::data::{INDOOR_CLASSES, RoomGenerator, SegmentationCloud};
@@ -126,28 +127,6 @@ impl SynthBench {
             SynthDataset::KittiTracking => self.clouds * sequences,
             SynthDataset::Modelnet40 => self.clouds * 2 * super::MODELNET40_CLASSES.len(),
         }
-    }
-}
-
-/// What a run wrote.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct SynthSummary {
-    /// Scans or rooms.
-    pub clouds: usize,
-    /// Points in all of them.
-    pub points: u64,
-    /// Files written.
-    pub files: usize,
-    /// Bytes written.
-    pub bytes: u64,
-    /// Clouds per folder (`sequences/NN`, `Area_k`), in order.
-    pub folders: Vec<(String, usize)>,
-}
-
-impl SynthSummary {
-    pub(super) fn add_file(&mut self, bytes: usize) {
-        self.files += 1;
-        self.bytes += bytes as u64;
     }
 }
 
@@ -430,28 +409,6 @@ fn write_room(root: &Path, plan: &RoomPlan, cloud: &SegmentationCloud, summary: 
     Ok(())
 }
 
-/// Creates `out` if needed; refuses a folder that already holds anything, so a run never mixes
-/// with or overwrites other data.
-pub(super) fn prepare_out(out: &Path) -> Result<()> {
-    match std::fs::read_dir(out) {
-        Ok(mut entries) => {
-            if entries.next().is_some() {
-                return Err(PccnError::format(
-                    out,
-                    "is not empty: synth writes only into a new or empty folder (remove it or choose another --out)",
-                ));
-            }
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(PccnError::io(out, e)),
-    }
-    create_dir(out)
-}
-
-pub(super) fn create_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| PccnError::io(dir, e))
-}
-
 /// The numbers of sequence folder names (`08` is 8).
 fn sequence_numbers(sequences: &[String]) -> Result<Vec<u32>> {
     if sequences.is_empty() {
@@ -468,19 +425,6 @@ fn sequence_numbers(sequences: &[String]) -> Result<Vec<u32>> {
         numbers.push(name.parse().expect("at most four digits"));
     }
     Ok(numbers)
-}
-
-/// `total` split into `parts` counts as even as possible, the first ones taking one more.
-pub(super) fn spread(total: usize, parts: usize) -> Vec<usize> {
-    (0..parts).map(|i| total / parts + usize::from(i < total % parts)).collect()
-}
-
-/// `v` as C's `%.{digits}e` writes it (`1.000000e+00`), as the KITTI text files hold numbers.
-pub(super) fn sci(v: f64, digits: usize) -> String {
-    let text = format!("{v:.digits$e}");
-    let (mantissa, exponent) = text.split_once('e').expect("an exponent");
-    let exponent: i32 = exponent.parse().expect("an integer exponent");
-    format!("{mantissa}e{}{:02}", if exponent < 0 { '-' } else { '+' }, exponent.abs())
 }
 
 /// `poses.txt` line of a camera `x` metres ahead of frame 0's (camera z is velodyne x).
@@ -577,13 +521,7 @@ mod tests {
     }
 
     #[test]
-    fn kitti_numbers_and_spreads() {
-        assert_eq!(sci(1.0, 6), "1.000000e+00");
-        assert_eq!(sci(-0.0123, 6), "-1.230000e-02");
-        assert_eq!(sci(0.0, 12), "0.000000000000e+00");
-        assert_eq!(spread(40, 11), vec![4, 4, 4, 4, 4, 4, 4, 3, 3, 3, 3]);
-        assert_eq!(spread(3, 2), vec![2, 1]);
-        assert_eq!(spread(1, 3), vec![1, 0, 0]);
+    fn sequence_names_are_numbers() {
         let names = |s: &[&str]| s.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         assert_eq!(sequence_numbers(&names(&["00", "08", "21"])).unwrap(), vec![0, 8, 21]);
         assert!(sequence_numbers(&names(&["0a"])).unwrap_err().to_string().contains("`0a`"));

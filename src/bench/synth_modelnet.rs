@@ -6,7 +6,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::synth_dataset::{SynthSummary, create_dir, prepare_out};
+use super::synth_output::{SynthSummary, create_dir, prepare_out};
 use super::synthetic_mesh::{MODELNET40_CLASSES, MeshGenerator};
 use crate::error::{PccnError, Result};
 use crate::io::write_atomically;

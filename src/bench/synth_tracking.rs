@@ -27,7 +27,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::synth_dataset::{SynthSummary, create_dir, prepare_out, sci};
+use super::synth_output::{SynthSummary, create_dir, prepare_out, sci};
 use super::synthetic_scan::{FRAME_SECONDS, ScanGenerator, SceneThing, ThingKind};
 use crate::error::{PccnError, Result};
 use crate::io::write_atomically;
