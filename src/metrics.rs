@@ -135,8 +135,8 @@ pub struct SegmentationReport {
     pub points: u64,
     /// Per class, in class order.
     pub classes: Vec<ClassReport>,
-    /// Points scored that lie outside the model's voxel grid (they take the prediction of the
-    /// grid's nearest border cell); `None` for a model without a grid.
+    /// Of the `points` scored, those outside the model's voxel grid (they take the prediction
+    /// of the grid's nearest border cell); `None` for a model without a grid.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub outside_grid: Option<u64>,
     /// The same metrics on a subset of the clouds scored (the paper's test protocol).

@@ -178,7 +178,8 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             let protocol = dataset.test_protocol.as_ref().filter(|_| split == Split::Test);
             let mut in_protocol = vec![false; entries.len()];
             protocol.iter().flat_map(|p| &p.clouds).for_each(|&i| in_protocol[i] = true);
-            let mut protocol_matrix = ConfusionMatrix::new(experiment.classes());
+            let classes = experiment.classes();
+            let mut protocol_matrix = ConfusionMatrix::new(classes);
             let mut outside_grid = 0u64;
             let matrix = evaluate_segmentation(
                 &model,
@@ -194,7 +195,9 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
                         protocol_matrix.add_all(&cloud.labels, predicted);
                     }
                     if let Some(grid) = &grid {
-                        outside_grid += cloud.positions.chunks_exact(3).filter(|p| !grid.contains(p)).count() as u64;
+                        // The points the report scores: labelled ones (an ignored label is not a class).
+                        let scored = cloud.positions.chunks_exact(3).zip(&cloud.labels).filter(|(_, l)| (**l as usize) < classes);
+                        outside_grid += scored.filter(|(p, _)| !grid.contains(p)).count() as u64;
                     }
                     if options.keep_predictions {
                         kept.push((cloud.name.clone(), predicted.to_vec()));
