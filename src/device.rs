@@ -153,14 +153,17 @@ impl FromStr for DeviceChoice {
     type Err = PccnError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let unknown = || PccnError::UnknownDevice(s.to_string());
+        let unknown = || PccnError::UnknownDevice { name: s.to_string(), expected: DeviceChoice::NAMES.join(", ") };
         let (name, index) = match s.split_once(':') {
             Some((name, index)) => (name, Some(index.parse::<usize>().map_err(|_| unknown())?)),
             None => (s, None),
         };
         let backend = BackendKind::ALL.into_iter().find(|b| b.name() == name).ok_or_else(unknown)?;
         if index.is_some() && !backend.indexed() {
-            return Err(PccnError::UnknownDevice(format!("{s}` (`{name}` has one device: write `{name}`")));
+            return Err(PccnError::UnknownDevice {
+                name: format!("{s}` (`{name}` has one device: write `{name}`"),
+                expected: DeviceChoice::NAMES.join(", "),
+            });
         }
         Ok(DeviceChoice { backend, index })
     }

@@ -39,8 +39,13 @@ pub enum PccnError {
     Config(Box<crate::config::ConfigError>),
 
     /// A device name that pccn does not know.
-    #[error("unknown device `{0}` (expected one of: {list})", list = crate::device::DeviceChoice::NAMES.join(", "))]
-    UnknownDevice(String),
+    #[error("unknown device `{name}` (expected one of: {expected})")]
+    UnknownDevice {
+        /// The name as written.
+        name: String,
+        /// The names pccn knows, listed.
+        expected: String,
+    },
 
     /// A device that this build or this machine does not have, and why.
     #[error("device {device} is not available: {reason}")]

@@ -2,8 +2,10 @@
 //! Urtasun, CVPR 2018) on burn.
 //!
 //! Data flows one way: point sets ([`geometry`]) give neighbour lists, which the layers of
-//! [`nn`] convolve over on any burn device ([`device`]); [`models`] are built from them,
-//! [`config`] describes experiments, [`train`] fits them and [`eval`] scores them.
+//! [`nn`] convolve over on any burn device ([`DeviceChoice`]); [`data`] reads the datasets into
+//! batches, [`models`] are built from the layers, an [`experiment`] file names a dataset and a
+//! model (in the vocabulary of [`config`]), [`train`] fits them, [`eval`] scores them and
+//! [`predict`] runs them on a user's files.
 //!
 //! ```
 //! use pccn::DeviceChoice;
@@ -27,13 +29,18 @@
 
 #![warn(missing_docs)]
 
+// The measurements behind the `pccn-bench` binary. Public only so that the binary and the
+// integration tests that check the kernels against their dumps (tests/layer_dump.rs,
+// tests/kernel_dumps.rs) can drive it; not part of the library's API, so hidden from its docs.
+#[doc(hidden)]
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod data;
-pub mod device;
-pub mod error;
+mod device;
+mod error;
 pub mod eval;
+pub mod experiment;
 pub mod export;
 pub mod geometry;
 pub mod io;
@@ -48,5 +55,5 @@ pub mod rng;
 pub mod train;
 pub mod viz;
 
-pub use device::DeviceChoice;
+pub use device::{BackendKind, DeviceChoice};
 pub use error::{PccnError, Result};

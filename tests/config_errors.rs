@@ -6,7 +6,8 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use pccn::DeviceChoice;
-use pccn::config::{ConfigError, Experiment, Overrides};
+use pccn::config::ConfigError;
+use pccn::experiment::{Experiment, Overrides};
 
 fn demo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/demo.ron")
@@ -165,7 +166,7 @@ fn set_changes_any_field_and_is_recorded() {
     let spec = experiment.spec();
     assert_eq!(spec.training.learning_rate, 0.002);
     assert_eq!(spec.neighbors, pccn::geometry::NeighborWindow::Knn { k: 5 });
-    assert!(matches!(spec.dataset, pccn::config::DatasetSpec::SyntheticRooms(pccn::data::SyntheticRoomsDataset { seed: 99, .. })));
+    assert!(matches!(spec.dataset, pccn::data::DatasetSpec::SyntheticRooms(pccn::data::SyntheticRoomsDataset { seed: 99, .. })));
     // The run's experiment.ron holds the values set.
     let saved = Experiment::from_source(Path::new("experiment.ron"), &experiment.to_ron(), &Overrides::default()).unwrap();
     assert_eq!(saved.spec(), spec);

@@ -10,9 +10,10 @@ use std::path::{Path, PathBuf};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::{Device, Tensor};
 use common::{assert_close, host, temp_dir};
-use pccn::config::{Experiment, Overrides};
+use pccn::checkpoint::CheckpointStore;
 use pccn::eval::TrainedRun;
-use pccn::train::{CheckpointStore, TrainError, TrainOptions, TrainSummary, train};
+use pccn::experiment::{Experiment, Overrides};
+use pccn::train::{TrainError, TrainOptions, TrainSummary, train};
 
 /// Five rooms in one batch of five (shares of 2 + 3 on two replicas, 1 + 2 + 2 on three) with
 /// class weights, so each share's weight differs; `adam.epsilon` 1 keeps Adam's first steps

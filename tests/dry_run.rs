@@ -6,8 +6,8 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use pccn::config::{Experiment, Overrides};
-use pccn::data::describe_dataset;
+use pccn::experiment::describe_dataset;
+use pccn::experiment::{Experiment, Overrides};
 
 const SEGMENTATION: &str = "IndoorPccn(layers: 2, hidden: 8, last: 8, kernel_hidden: [8])";
 const CLASSIFIER: &str = "ShapeClassifier(widths: [8], fc_hidden: 8, kernel_hidden: [8])";

@@ -8,10 +8,11 @@ use std::path::Path;
 use std::process::Command;
 
 use common::{temp_dir, tiny_experiment};
-use pccn::config::{Experiment, Overrides};
+use pccn::checkpoint::Checkpoint;
 use pccn::data::Split;
 use pccn::eval::{EvalOptions, evaluate_checkpoint};
-use pccn::train::{Checkpoint, TrainOptions, train};
+use pccn::experiment::{Experiment, Overrides};
+use pccn::train::{TrainOptions, train};
 
 fn predictions(checkpoint: &Path) -> Vec<Vec<u32>> {
     let options = EvalOptions { split: Split::Test, keep_predictions: true, ..EvalOptions::default() };
@@ -45,7 +46,7 @@ fn an_exported_network_predicts_what_its_checkpoint_predicts() {
     ] {
         assert!(listed.contains(line), "{line} not in:\n{listed}");
     }
-    let table = pccn::export::tensor_table(&file).unwrap();
+    let table = pccn::checkpoint::tensor_table(&file).unwrap();
     assert!(listed.contains(&format!("{} tensors", table.len())), "{listed}");
 
     // Read back as a checkpoint: the same predictions on every test point, and the state.

@@ -7,9 +7,9 @@ mod common;
 use std::path::Path;
 
 use common::temp_dir;
-use pccn::config::{Experiment, Overrides};
 use pccn::data::Split;
 use pccn::eval::{CheckpointEvaluation, EvalOptions, evaluate_checkpoint};
+use pccn::experiment::{Experiment, Overrides};
 use pccn::train::{TrainOptions, train};
 
 const GRID: &str = "grid: (min: (-0.5, -0.5, -0.5), max: (8.5, 8.5, 3.5), voxel: 0.5), \

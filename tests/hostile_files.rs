@@ -361,7 +361,7 @@ fn after_lines(bytes: &[u8], n: usize) -> usize {
 // OFF meshes
 
 fn off_read(path: &Path) -> Result<(), Bad> {
-    let mesh = pccn::data::read_off(path).map_err(refused)?;
+    let mesh = pccn::io::read_off(path).map_err(refused)?;
     if let Some(t) = mesh.triangles.iter().find(|t| t.iter().any(|&i| i as usize >= mesh.vertices.len())) {
         return Err(wrong(format!("triangle {t:?} indexes past {} vertices", mesh.vertices.len())));
     }
@@ -1056,7 +1056,7 @@ fn ron_experiments() {
         let name = folder_name(&path.strip_prefix(&configs).unwrap().to_string_lossy());
         let dir = family.sample_dir(&name);
         let s = family.add(sample(name, vec![file("experiment.ron", read(&path), Layout::TEXT)], move |_| {
-            pccn::config::Experiment::load(&dir.join("experiment.ron"), &Default::default()).map(|_| ()).map_err(refused)
+            pccn::experiment::Experiment::load(&dir.join("experiment.ron"), &Default::default()).map(|_| ()).map_err(refused)
         }));
         first.get_or_insert(s);
     }
@@ -1114,10 +1114,10 @@ fn checkpoint_folders() {
     let mut family = Family::new("checkpoint");
     let setup = common::temp_dir("hostile-checkpoint-setup");
     let config = common::tiny_experiment(&setup, 1, 0.01);
-    let experiment = pccn::config::Experiment::load(&config, &Default::default()).unwrap();
+    let experiment = pccn::experiment::Experiment::load(&config, &Default::default()).unwrap();
     pccn::train::train(&experiment, &pccn::train::TrainOptions { quiet: true, ..Default::default() }).unwrap();
     let run_dir = setup.join("run");
-    let checkpoint = pccn::train::CheckpointStore::new(&run_dir).latest().unwrap().unwrap();
+    let checkpoint = pccn::checkpoint::CheckpointStore::new(&run_dir).latest().unwrap().unwrap();
     let checkpoint_rel = format!("checkpoints/{}", checkpoint.file_name().unwrap().to_string_lossy());
     let mut files = Vec::new();
     for rel in ["best.json", "experiment.ron", "metrics.jsonl"] {

@@ -3,7 +3,7 @@
 
 mod common;
 
-use pccn::data::{normalize_to_unit_sphere, read_off};
+use pccn::io::{normalize_to_unit_sphere, read_off};
 
 #[test]
 fn reads_the_real_meshes_and_samples_2048_points() {

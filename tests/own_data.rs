@@ -7,9 +7,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use pccn::config::{Experiment, Overrides};
 use pccn::data::{INDOOR_CLASSES, RoomGenerator, SegmentationCloud, Split};
 use pccn::eval::{EvalOptions, evaluate_checkpoint};
+use pccn::experiment::{Experiment, Overrides};
 use pccn::io::{ReadOptions, read_point_file};
 use pccn::predict::{PredictOptions, predict_files};
 use pccn::train::{TrainOptions, train};
@@ -206,18 +206,18 @@ fn folder_files_with_bad_labels_or_fields_name_the_file() {
     // The label field named as CloudCompare wrote it is found under the name the reader gives it.
     let text = folder_config(&root, &dir.join("run")).replace("features: [Xyz, Rgb],", "features: [Xyz, Rgb], label: \"scalar_label\",");
     let experiment = Experiment::from_source(&config, &text, &Overrides::default()).unwrap();
-    assert_eq!(pccn::data::list_segmentation(&experiment).unwrap().test.len(), 1);
+    assert_eq!(pccn::experiment::list_segmentation(&experiment).unwrap().test.len(), 1);
 
     // A label field by another name.
     let text = folder_config(&root, &dir.join("run")).replace("features: [Xyz, Rgb],", "features: [Xyz, Rgb], label: \"semantic\",");
     let experiment = Experiment::from_source(&config, &text, &Overrides::default()).unwrap();
-    let error = pccn::data::list_segmentation(&experiment).map(|_| ()).unwrap_err().to_string();
+    let error = pccn::experiment::list_segmentation(&experiment).map(|_| ()).unwrap_err().to_string();
     assert!(error.contains("has no label field `semantic`") && error.contains("x, y, z"), "{error}");
 
     // Only a train/ folder: empty validation and test splits.
     std::fs::remove_dir_all(root.join("test")).unwrap();
     let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
-    let dataset = pccn::data::list_segmentation(&experiment).unwrap();
+    let dataset = pccn::experiment::list_segmentation(&experiment).unwrap();
     assert_eq!((dataset.train.len(), dataset.val.len(), dataset.test.len()), (1, 0, 0));
 
     // Checks before any file is read: too few classes, an ignore label that is a class.
@@ -270,7 +270,7 @@ fn a_folder_of_shapes_trains_a_classifier_and_predict_ranks_the_classes() {
     let config = dir.join("shapes.ron");
     std::fs::write(&config, text).unwrap();
     let experiment = Experiment::load(&config, &Overrides::default()).unwrap();
-    let description = pccn::data::describe_dataset(&experiment).unwrap();
+    let description = pccn::experiment::describe_dataset(&experiment).unwrap();
     assert!(description.contains("2 classes") && description.contains("train: 6 files"), "{description}");
     train(&experiment, &TrainOptions { quiet: true, ..TrainOptions::default() }).unwrap();
     let evaluation = evaluate_checkpoint(&dir.join("run"), &EvalOptions { split: Split::Test, ..EvalOptions::default() }).unwrap();

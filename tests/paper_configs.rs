@@ -6,9 +6,10 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{shared_data, temp_dir};
-use pccn::config::{ConfigError, Experiment, Overrides, Task};
+use pccn::config::{ConfigError, Task};
 use pccn::data::Split;
 use pccn::eval::{EvalOptions, evaluate_checkpoint};
+use pccn::experiment::{Experiment, Overrides};
 use pccn::train::{TrainOptions, train};
 
 const PAPER_CONFIGS: [&str; 9] =
@@ -107,14 +108,14 @@ fn the_small_voxel_configs_train_and_evaluate_and_the_pccn_starts_from_the_fcn()
     let experiment = Experiment::load(&path, &Overrides::default()).unwrap();
     let device = pccn::DeviceChoice::FLEX.device();
     // As training starts: init_from read into the FCN part, nothing else read.
-    let pccn::config::ModelSpec::FcnPccn(pccn::models::FcnPccnSpec { fcn, init_from: Some(init_from), .. }) = &experiment.spec().model
+    let pccn::models::ModelSpec::FcnPccn(pccn::models::FcnPccnSpec { fcn, init_from: Some(init_from), .. }) = &experiment.spec().model
     else {
         unreachable!()
     };
     let features = pccn::models::trained_fcn_features(init_from, fcn, 7, &device).unwrap();
     let fresh = pccn::models::build_segmentation_model_with(&experiment.spec().model, 4, 7, Some(features), &device).unwrap();
-    let fcn_spec = pccn::config::ModelSpec::VoxelFcn(pccn::models::VoxelFcnNetSpec { fcn: fcn.clone() });
-    let trained = pccn::train::Checkpoint::open(&fcn_run)
+    let fcn_spec = pccn::models::ModelSpec::VoxelFcn(pccn::models::VoxelFcnNetSpec { fcn: fcn.clone() });
+    let trained = pccn::checkpoint::Checkpoint::open(&fcn_run)
         .unwrap()
         .load_model(pccn::models::build_segmentation_model(&fcn_spec, 4, 7, &device).unwrap())
         .unwrap();

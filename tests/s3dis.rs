@@ -110,8 +110,8 @@ fn the_real_room_round_trips_through_the_cache() {
 
 #[test]
 fn trains_on_the_sample_rooms_and_scores_every_original_point() {
-    use pccn::config::{Experiment, Overrides};
     use pccn::eval::{EvalOptions, evaluate_checkpoint};
+    use pccn::experiment::{Experiment, Overrides};
     use pccn::train::{TrainOptions, train};
     let Some(root) = common::shared_data("s3dis") else { return };
     let dir = common::temp_dir("s3dis-train");

@@ -52,9 +52,9 @@ fn broken_files_name_both_files_and_counts() {
 
 #[test]
 fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
-    use pccn::config::{Experiment, Overrides};
     use pccn::data::Split;
     use pccn::eval::{EvalOptions, evaluate_checkpoint};
+    use pccn::experiment::{Experiment, Overrides};
     use pccn::train::{TrainOptions, train};
     let Some(root) = common::shared_data("semantic_kitti") else { return };
     let dir = common::temp_dir("kitti-train");
@@ -113,8 +113,9 @@ fn trains_on_two_frames_and_scores_every_labelled_point_of_the_third() {
 
 #[test]
 fn the_crop_keeps_only_the_points_inside_the_box() {
-    use pccn::config::{CropBox, Experiment, Overrides};
-    use pccn::data::list_segmentation;
+    use pccn::config::CropBox;
+    use pccn::experiment::list_segmentation;
+    use pccn::experiment::{Experiment, Overrides};
     let Some(root) = common::shared_data("semantic_kitti") else { return };
     let cache = common::temp_dir("kitti-crop-cache");
     let text = |crop: &str| {
@@ -158,8 +159,8 @@ fn the_crop_keeps_only_the_points_inside_the_box() {
 
 #[test]
 fn the_paper_protocol_scores_evenly_spaced_frames_of_each_snippet() {
-    use pccn::config::{Experiment, Overrides};
-    use pccn::data::list_segmentation;
+    use pccn::experiment::list_segmentation;
+    use pccn::experiment::{Experiment, Overrides};
     let Some(root) = common::shared_data("semantic_kitti") else { return };
     let cache = common::temp_dir("kitti-test-frames-cache");
     let text = |frames: &str| {

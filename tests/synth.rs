@@ -6,15 +6,16 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use pccn::bench::{
+use pccn::config::FieldSetting;
+use pccn::data::{
+    ClassMap, IGNORE_LABEL, INDOOR_CLASSES, RoomGenerator, read_poses, read_s3dis_room, read_scan, read_velodyne_to_camera, velodyne_motion,
+};
+use pccn::data::{
     KittiSynth, MODELNET40_CLASSES, MODELNET40_RELEASE, S3DIS_RELEASE, S3disSynth, SCAN_THING_IDS, ScanGenerator, TRACKING_SEQUENCES,
     plan_rooms, write_synthetic_kitti,
 };
-use pccn::config::{Experiment, FieldSetting, Overrides};
-use pccn::data::{
-    ClassMap, IGNORE_LABEL, INDOOR_CLASSES, RoomGenerator, list_segmentation, load_flow, load_shapes, read_poses, read_s3dis_room,
-    read_scan, read_velodyne_to_camera, velodyne_motion,
-};
+use pccn::experiment::{Experiment, Overrides};
+use pccn::experiment::{list_segmentation, load_flow, load_shapes};
 
 fn synth(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_pccn-bench")).arg("synth").args(args).output().expect("pccn-bench runs")

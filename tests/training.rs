@@ -10,10 +10,11 @@ use std::time::{Duration, Instant};
 
 use common::{temp_dir, test_devices, tiny_experiment};
 use pccn::DeviceChoice;
-use pccn::config::{Experiment, Overrides};
+use pccn::checkpoint::{Checkpoint, CheckpointStore};
 use pccn::data::Split;
 use pccn::eval::{CheckpointEvaluation, EvalOptions, evaluate_checkpoint};
-use pccn::train::{Checkpoint, CheckpointStore, Interrupt, SIGTERM, TrainError, TrainOptions, TrainOutcome, train};
+use pccn::experiment::{Experiment, Overrides};
+use pccn::train::{Interrupt, SIGTERM, TrainError, TrainOptions, TrainOutcome, train};
 
 fn experiment(path: &Path, epochs: Option<usize>, output: Option<&Path>) -> Experiment {
     let overrides = Overrides { epochs, output: output.map(Path::to_path_buf), ..Overrides::default() };
@@ -137,7 +138,7 @@ fn a_fresh_run_reports_a_finished_run_and_refuses_any_other() {
     // The same experiment again: nothing trained, nothing written, the run reported.
     let again = train(&experiment(&config, None, None), &quiet()).unwrap();
     assert_eq!(again.outcome, TrainOutcome::AlreadyFinished { checkpoint: dir.join("run/checkpoints/epoch-0001") });
-    let epochs = |history: &[pccn::train::EpochRecord]| history.iter().map(|r| (r.epoch, r.step)).collect::<Vec<_>>();
+    let epochs = |history: &[pccn::checkpoint::EpochRecord]| history.iter().map(|r| (r.epoch, r.step)).collect::<Vec<_>>();
     assert_eq!(epochs(&again.history), epochs(&first.history));
     assert_eq!(again.best.map(|b| b.checkpoint), first.best.map(|b| b.checkpoint));
     assert_eq!(again.parameters, None);

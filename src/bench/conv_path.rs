@@ -7,9 +7,10 @@ use burn::tensor::Tensor;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 #[value(rename_all = "lowercase")]
 pub enum ConvPath {
-    /// [`ContinuousConv::forward_fused`] (the reference where it does not apply).
+    // Plain sentences: clap prints these lines in `--help`.
+    /// The fused kernel (ContinuousConv::forward_fused), or the reference where it does not apply.
     Fused,
-    /// [`ContinuousConv::forward`].
+    /// The plain tensor ops of ContinuousConv::forward.
     Reference,
 }
 

@@ -11,12 +11,7 @@ mod layer_dump;
 mod network;
 mod network_dump;
 mod s3dis_parse;
-mod synth_dataset;
-mod synth_modelnet;
-mod synth_output;
-mod synth_tracking;
-mod synthetic_mesh;
-mod synthetic_scan;
+mod synth;
 mod train_step;
 
 pub use bench_net::BenchNet;
@@ -28,18 +23,7 @@ pub use layer_case::LayerBench;
 pub use network::{NetworkBench, run_network_bench};
 pub use network_dump::{DumpModel, NetworkDump, run_network_dump};
 pub use s3dis_parse::{S3disParseBench, run_s3dis_parse_bench};
-pub use synth_dataset::{
-    DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, RoomPlan, S3DIS_RELEASE, S3disSynth, SynthBench, SynthDataset,
-    plan_rooms, run_synth_bench, write_synthetic_kitti, write_synthetic_s3dis,
-};
-pub use synth_modelnet::{MODELNET40_RELEASE, ModelNetSynth, write_synthetic_modelnet};
-pub use synth_output::SynthSummary;
-pub use synth_tracking::{TRACKING_LABEL_RANGE, TRACKING_SEQUENCES, TrackingSynth, write_synthetic_tracking};
-pub use synthetic_mesh::{DEFAULT_MESH_VERTICES, MODELNET40_CLASSES, MeshGenerator, PolygonMesh};
-pub use synthetic_scan::{
-    FRAME_SECONDS, MAX_RANGE, SCAN_SEMANTIC_IDS, SCAN_THING_IDS, SENSOR_HEIGHT, ScanGenerator, ScanPattern, SceneThing, SyntheticScan,
-    ThingKind,
-};
+pub use synth::{SynthBench, SynthDataset, run_synth_bench};
 pub use train_step::{TrainStepBench, run_train_step_bench};
 
 use std::time::Instant;

@@ -9,10 +9,10 @@ use serde_json::json;
 
 use super::kernel_choice::run_with_kernel;
 use super::{elapsed_ms, median_ms, peak_rss_mb, round2, round4, to_vec};
-use crate::config::{Experiment, Overrides};
-use crate::data::{PointFeature, PointRecipe, RawPoints};
+use crate::data::{PointFeature, RawPoints};
 use crate::device::DeviceChoice;
 use crate::error::{PccnError, Result};
+use crate::experiment::{Experiment, Overrides};
 use crate::geometry::{permute_rows, spatial_order};
 use crate::io::read_velodyne_bin;
 use crate::models::{build_segmentation_model, model_grid};
@@ -47,8 +47,8 @@ fn time_network(opts: &NetworkBench) -> Result<serde_json::Value> {
     let overrides = Overrides { device: Some(opts.device), ..Overrides::default() };
     let experiment = Experiment::load_without_data(&opts.config, &overrides)?;
     let spec = experiment.spec();
-    let recipe = PointRecipe::of_dataset(&spec.dataset)
-        .ok_or_else(|| PccnError::Unsupported(format!("{}: not a segmentation experiment", opts.config.display())))?;
+    let recipe =
+        spec.dataset.recipe().ok_or_else(|| PccnError::Unsupported(format!("{}: not a segmentation experiment", opts.config.display())))?;
     if recipe.features.contains(&PointFeature::Rgb) {
         return Err(PccnError::Unsupported(format!("{}: the network reads colours, a velodyne scan has none", opts.config.display())));
     }

@@ -45,73 +45,7 @@ enum Command {
     },
     /// Forward and backward of one continuous convolution on a random cloud; with --dump, a
     /// record of one evaluation that another framework can recompute.
-    Layer {
-        /// Points in the cloud (uniform in a 10 m cube).
-        #[arg(long, default_value_t = 16384)]
-        points: usize,
-        /// K nearest neighbours per point (with --radius: the most kept within it).
-        #[arg(long, default_value_t = 32)]
-        neighbors: usize,
-        /// Input and output features.
-        #[arg(long, default_value_t = 32)]
-        channels: usize,
-        /// Hidden width of the kernel MLP.
-        #[arg(long, default_value_t = 32)]
-        kernel_hidden: usize,
-        /// Hidden layers of the kernel MLP (the fused path runs 1; more take the reference ops).
-        #[arg(long, default_value_t = 1)]
-        kernel_layers: usize,
-        /// The kernel MLP's non-linearity.
-        #[arg(long, value_enum, default_value_t = KernelActivation::Relu)]
-        activation: KernelActivation,
-        /// Separable (fused) or full kernel (`g: R^3 -> R^{f x o}`, always the reference ops).
-        #[arg(long, value_enum, default_value_t = KernelForm::Separable)]
-        form: KernelForm,
-        /// Divide each sum by the number of real neighbours (1/|S_i|).
-        #[arg(long)]
-        normalize: bool,
-        /// A learned output bias.
-        #[arg(long)]
-        bias: bool,
-        /// Support points within this radius (metres), at most --neighbors of them, instead of
-        /// the K nearest: rows with fewer are padded.
-        #[arg(long)]
-        radius: Option<f32>,
-        /// Query points per cloud drawn apart from the support points [default: the support
-        /// points themselves].
-        #[arg(long, value_name = "N")]
-        queries: Option<usize>,
-        /// A second cloud of N points batched beside the first (fewer than --neighbors pads
-        /// its KNN rows).
-        #[arg(long, value_name = "N", default_value_t = 0)]
-        second_cloud: usize,
-        /// Give the fused kernel one weight per slot (a mask of ones) even where every slot is
-        /// real, instead of one per row.
-        #[arg(long)]
-        slot_weights: bool,
-        /// Timed repetitions after one warm-up.
-        #[arg(long, default_value_t = 5)]
-        reps: usize,
-        /// Seed of the cloud, features and weights.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Where to run.
-        #[arg(long, default_value_t = DeviceChoice::FLEX)]
-        device: DeviceChoice,
-        /// The fused kernel or the plain-tensor-op reference.
-        #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
-        path: ConvPath,
-        /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
-        #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
-        kernel: HostKernel,
-        /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
-        #[arg(long, value_name = "DIR")]
-        dump: Option<PathBuf>,
-        /// Sort the cloud into Morton order before the search (timed with it), as the training
-        /// data path orders every drawn example.
-        #[arg(long)]
-        reorder: bool,
-    },
+    Layer(LayerArgs),
     /// The baseline's 8-layer network over a real scan, neighbour search included.
     Infer {
         /// A `.bin` scan: float32 x, y, z, intensity per point (the four input features).
@@ -283,10 +217,129 @@ enum Command {
     },
 }
 
+/// The options of `pccn-bench layer`.
+#[derive(clap::Args)]
+struct LayerArgs {
+    /// Points in the cloud (uniform in a 10 m cube).
+    #[arg(long, default_value_t = 16384)]
+    points: usize,
+    /// K nearest neighbours per point (with --radius: the most kept within it).
+    #[arg(long, default_value_t = 32)]
+    neighbors: usize,
+    /// Input and output features.
+    #[arg(long, default_value_t = 32)]
+    channels: usize,
+    /// Hidden width of the kernel MLP.
+    #[arg(long, default_value_t = 32)]
+    kernel_hidden: usize,
+    /// Hidden layers of the kernel MLP (the fused path runs 1; more take the reference ops).
+    #[arg(long, default_value_t = 1)]
+    kernel_layers: usize,
+    /// The kernel MLP's non-linearity.
+    #[arg(long, value_enum, default_value_t = KernelActivation::Relu)]
+    activation: KernelActivation,
+    /// Separable (fused) or full kernel (`g: R^3 -> R^{f x o}`, always the reference ops).
+    #[arg(long, value_enum, default_value_t = KernelForm::Separable)]
+    form: KernelForm,
+    /// Divide each sum by the number of real neighbours (1/|S_i|).
+    #[arg(long)]
+    normalize: bool,
+    /// A learned output bias.
+    #[arg(long)]
+    bias: bool,
+    /// Support points within this radius (metres), at most --neighbors of them, instead of
+    /// the K nearest: rows with fewer are padded.
+    #[arg(long)]
+    radius: Option<f32>,
+    /// Query points per cloud drawn apart from the support points [default: the support
+    /// points themselves].
+    #[arg(long, value_name = "N")]
+    queries: Option<usize>,
+    /// A second cloud of N points batched beside the first (fewer than --neighbors pads
+    /// its KNN rows).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    second_cloud: usize,
+    /// Give the fused kernel one weight per slot (a mask of ones) even where every slot is
+    /// real, instead of one per row.
+    #[arg(long)]
+    slot_weights: bool,
+    /// Timed repetitions after one warm-up.
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Seed of the cloud, features and weights.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where to run.
+    #[arg(long, default_value_t = DeviceChoice::FLEX)]
+    device: DeviceChoice,
+    /// The fused kernel or the plain-tensor-op reference.
+    #[arg(long, value_enum, default_value_t = ConvPath::Fused)]
+    path: ConvPath,
+    /// The host kernel of the fused path (flex, ndarray); one this CPU lacks is an error.
+    #[arg(long, value_enum, default_value_t = HostKernel::Auto)]
+    kernel: HostKernel,
+    /// Write a self-describing record of one evaluation (.npy files and layer.json) into DIR.
+    #[arg(long, value_name = "DIR")]
+    dump: Option<PathBuf>,
+    /// Sort the cloud into Morton order before the search (timed with it), as the training
+    /// data path orders every drawn example.
+    #[arg(long)]
+    reorder: bool,
+}
+
+impl From<LayerArgs> for LayerBench {
+    fn from(a: LayerArgs) -> Self {
+        let LayerArgs {
+            points,
+            neighbors,
+            channels,
+            kernel_hidden,
+            kernel_layers,
+            activation,
+            form,
+            normalize,
+            bias,
+            radius,
+            queries,
+            second_cloud,
+            slot_weights,
+            reps,
+            seed,
+            device,
+            path,
+            kernel,
+            dump,
+            reorder,
+        } = a;
+        LayerBench {
+            points,
+            neighbors,
+            channels,
+            kernel_hidden,
+            kernel_layers,
+            activation,
+            form,
+            normalize,
+            bias,
+            radius,
+            queries,
+            second_cloud,
+            slot_weights,
+            reps,
+            seed,
+            device,
+            path,
+            kernel,
+            dump,
+            reorder,
+        }
+    }
+}
+
 fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
     let reps = match &cli.command {
         Command::Knn { reps, .. }
-        | Command::Layer { reps, .. }
+        | Command::Layer(LayerArgs { reps, .. })
         | Command::Infer { reps, .. }
         | Command::Network { reps, .. }
         | Command::TrainStep { reps, .. }
@@ -299,49 +352,7 @@ fn run(cli: Cli) -> anyhow::Result<serde_json::Value> {
             anyhow::ensure!(k > 0, "--k must be at least 1");
             run_knn_bench(&KnnBench { input, k, reps, device, dump, reorder })?
         }
-        Command::Layer {
-            points,
-            neighbors,
-            channels,
-            kernel_hidden,
-            kernel_layers,
-            activation,
-            form,
-            normalize,
-            bias,
-            radius,
-            queries,
-            second_cloud,
-            slot_weights,
-            reps,
-            seed,
-            device,
-            path,
-            kernel,
-            dump,
-            reorder,
-        } => run_layer_bench(&LayerBench {
-            points,
-            neighbors,
-            channels,
-            kernel_hidden,
-            kernel_layers,
-            activation,
-            form,
-            normalize,
-            bias,
-            radius,
-            queries,
-            second_cloud,
-            slot_weights,
-            reps,
-            seed,
-            device,
-            path,
-            kernel,
-            dump,
-            reorder,
-        })?,
+        Command::Layer(args) => run_layer_bench(&args.into())?,
         Command::Infer { frame, neighbors, channels, layers, kernel_hidden, reps, no_fold, no_reorder, path, kernel, seed, device } => {
             anyhow::ensure!(
                 neighbors > 0 && channels > 0 && layers > 0 && kernel_hidden > 0,

@@ -6,11 +6,12 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser};
 use pccn::DeviceChoice;
-use pccn::config::{Experiment, FieldSetting, Overrides, find_config};
+use pccn::checkpoint::CheckpointStore;
+use pccn::config::{FieldSetting, find_config};
 use pccn::data::Split;
 use pccn::eval::{EvalOptions, evaluate_checkpoint};
+use pccn::experiment::{Experiment, Overrides};
 use pccn::io::write_atomically;
-use pccn::train::CheckpointStore;
 
 const EXAMPLES: &str = "\
 Examples:

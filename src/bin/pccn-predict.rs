@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser, ValueEnum};
 use pccn::DeviceChoice;
-use pccn::config::{FieldSetting, Overrides};
+use pccn::config::FieldSetting;
+use pccn::experiment::Overrides;
 use pccn::io::{PointFormat, ReadOptions, write_atomically};
 use pccn::predict::{PredictOptions, PredictReport, predict_files};
 

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{CommandFactory, Parser};
 use pccn::DeviceChoice;
-use pccn::config::{Experiment, FieldSetting, Overrides, find_config};
+use pccn::config::{FieldSetting, find_config};
+use pccn::experiment::{Experiment, Overrides};
 use pccn::train::{Interrupt, TrainOptions, TrainOutcome, signal_name, train};
 
 const EXAMPLES: &str = "\
@@ -79,12 +80,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         // The network's size first: it needs no data, so it is shown even when the data is missing.
         let without_data = Experiment::load_without_data(&file, &overrides)?;
         let name = without_data.spec().model.name();
-        match pccn::models::experiment_model_size(&without_data, &burn::tensor::Device::flex()) {
+        match pccn::experiment::experiment_model_size(&without_data, &burn::tensor::Device::flex()) {
             Ok((parameters, megabytes)) => println!("network: {name}, {parameters} parameters ({megabytes:.2} MB as f32)"),
             Err(why) => println!("network: {name}, size unknown before its data is read ({why})"),
         }
         let experiment = Experiment::load(&file, &overrides)?;
-        print!("{}", pccn::data::describe_dataset(&experiment)?);
+        print!("{}", pccn::experiment::describe_dataset(&experiment)?);
         return Ok(ExitCode::SUCCESS);
     }
     let experiment = Experiment::load(&file, &overrides)?;

@@ -14,10 +14,10 @@ pub const MAX_WIDTH: usize = 16_384;
 
 /// The file being checked: its path and text, to locate the fields that fail.
 pub struct ConfigCheck<'a> {
-    pub(super) path: &'a Path,
-    pub(super) text: &'a str,
+    pub(crate) path: &'a Path,
+    pub(crate) text: &'a str,
     /// Whether the dataset folder must be there ([`ConfigCheck::data_folder`]).
-    pub(super) data: bool,
+    pub(crate) data: bool,
 }
 
 impl ConfigCheck<'_> {

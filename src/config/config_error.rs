@@ -96,7 +96,7 @@ impl ConfigError {
     pub fn field(&self) -> Option<&str> {
         match self {
             ConfigError::Invalid { field, .. } | ConfigError::MissingData { field, .. } => Some(field),
-            _ => None,
+            ConfigError::NotFound { .. } | ConfigError::Read { .. } | ConfigError::Parse { .. } => None,
         }
     }
 }

@@ -1,22 +1,24 @@
-//! Experiment files: RON parsed into plain serde types that reject unknown fields, then checked
-//! into an [`Experiment`] before any data is read.
+//! The vocabulary of experiment files that every layer reads: the checks and errors that locate
+//! a field in its file, field settings (`--set`), config lookup, and the small shared sections
+//! (the task, the crop box, training). The experiment file itself, which holds the datasets' and
+//! networks' sections, is [`crate::experiment`], above the layers it configures.
 
-mod checked;
 mod config_check;
 mod config_error;
-mod difference;
+mod crop_box;
 mod field_setting;
 mod find;
 mod some_wrappers;
-mod spec;
+mod task;
+mod training_spec;
 
-pub use checked::{Experiment, Overrides};
 pub use config_check::{ConfigCheck, MAX_LAYERS, MAX_WIDTH};
+pub(crate) use config_error::Location;
 pub use config_error::{ConfigError, DataHint};
-pub use difference::{Difference, first_difference};
+pub use crop_box::CropBox;
 pub use field_setting::FieldSetting;
+pub(crate) use field_setting::set_field;
 pub use find::{CONFIG_DIR, find_config};
-pub use spec::{AdamSpec, ClassWeights, CropBox, ExperimentFile, LrSchedule, Task, TrainingSpec};
-// The datasets' and networks' fields live with them; named here too, as parts of experiment files.
-pub use crate::data::{DatasetSpec, DrivingClassMap, HorizontalAxis, RoomCut, ScanRange};
-pub use crate::models::{BackboneSpec, ModelSpec, VoxelFcnSpec};
+pub(crate) use some_wrappers::blank_some_wrappers;
+pub use task::Task;
+pub use training_spec::{AdamSpec, ClassWeights, LrSchedule, TrainingSpec};

@@ -1,17 +1,15 @@
-//! Where one pair of a flow dataset comes from, and reading it: an HPLFlowNet pair folder, or
-//! two consecutive lidar sweeps whose ground-truth flow is computed from the sequence's poses
-//! (and, for KITTI tracking, each tracked object's own motion). Nothing is read until a batch or
-//! an evaluation asks.
+//! Where one pair of a flow dataset comes from, and reading it: each flow dataset implements
+//! [`PairSource`] for its own kind of pair (an HPLFlowNet pair folder, two consecutive lidar
+//! sweeps whose ground-truth flow comes from the poses). Nothing is read until a batch or an
+//! evaluation asks.
 
+use std::fmt::Debug;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use super::kitti_poses::{RigidTransform, static_flow};
-use super::kitti_tracking::{TrackingCalib, Tracklet, tracking_flow};
-use super::scene_flow::{FlowPair, read_flow_pair};
+use super::flow_pair::FlowPair;
 use crate::config::CropBox;
 use crate::error::{PccnError, Result};
-use crate::io::read_velodyne_bin;
 
 /// The coordinate frame a flow dataset's points are in, for pictures from above.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,56 +31,23 @@ impl SensorFrame {
     }
 }
 
-/// One KITTI tracking sequence's calibration, ego poses (one per frame, from oxts) and
-/// tracklets, shared by all its pairs.
-#[derive(Debug, PartialEq)]
-pub struct TrackingSequence {
-    /// `velodyne/<sequence>/`.
-    pub velodyne: PathBuf,
-    /// `calib/<sequence>.txt`.
-    pub calib: TrackingCalib,
-    /// Ego poses from `oxts/<sequence>.txt`.
-    pub poses: Vec<RigidTransform>,
-    /// `label_02/<sequence>.txt`.
-    pub tracklets: Vec<Tracklet>,
-    /// Metres added to every side of a tracked box when finding its points.
-    pub box_margin: f64,
-}
+/// One pair of frames of a dataset, readable on demand.
+pub trait PairSource: Debug + Send + Sync {
+    /// Both frames and the true flow of every first-frame point, uncropped: `[n, 3]` source,
+    /// `[m, 3]` target, `[n, 3]` flow. Errors name the file.
+    fn read_frames(&self) -> Result<[Vec<f32>; 3]>;
 
-/// The source of one pair.
-#[derive(Clone, Debug, PartialEq)]
-pub enum FlowSource {
-    /// An HPLFlowNet pair folder (`pc1.npy`, `pc2.npy`).
-    HplPair(PathBuf),
-    /// Frames `from` and `to` of a KITTI tracking sequence: static points move with the ego
-    /// motion, points in a tracked box with the object's own motion.
-    TrackingSweeps {
-        /// The sequence.
-        sequence: Arc<TrackingSequence>,
-        /// First frame.
-        from: usize,
-        /// Second frame.
-        to: usize,
-    },
-    /// Two sweeps of a SemanticKITTI sequence: every point moves with the ego motion (moving
-    /// objects' own motion is not in the ground truth).
-    PosedSweeps {
-        /// First sweep's `.bin`.
-        first: PathBuf,
-        /// Second sweep's `.bin`.
-        second: PathBuf,
-        /// The velodyne motion from the first sweep to the second, from `poses.txt` and `calib.txt`.
-        motion: RigidTransform,
-    },
+    /// The file that errors about the pair name.
+    fn file(&self) -> PathBuf;
 }
 
 /// One pair of a flow dataset split.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct FlowEntry {
     /// A name for reports and prediction files.
     pub name: String,
     /// Where it comes from.
-    pub source: FlowSource,
+    pub source: Arc<dyn PairSource>,
     /// Only the points inside this box, in both frames.
     pub crop: Option<CropBox>,
 }
@@ -94,27 +59,8 @@ impl FlowEntry {
     /// An unreadable file (named), a crop that leaves either frame empty, or a NaN or infinite
     /// coordinate or flow (naming the point).
     pub fn read(&self) -> Result<FlowPair> {
-        let xyz = |path: &PathBuf| -> Result<Vec<f32>> {
-            Ok(read_velodyne_bin(path)?.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect())
-        };
-        let (source, target, flow, file) = match &self.source {
-            FlowSource::HplPair(dir) => {
-                let pair = read_flow_pair(dir)?;
-                (pair.source, pair.target, pair.flow, dir.clone())
-            }
-            FlowSource::TrackingSweeps { sequence, from, to } => {
-                let frame = |f: usize| sequence.velodyne.join(format!("{f:06}.bin"));
-                let (source, target) = (xyz(&frame(*from))?, xyz(&frame(*to))?);
-                let (flow, _) =
-                    tracking_flow(&source, 3, &sequence.calib, &sequence.poses, &sequence.tracklets, *from, *to, sequence.box_margin);
-                (source, target, flow, frame(*from))
-            }
-            FlowSource::PosedSweeps { first, second, motion } => {
-                let (source, target) = (xyz(first)?, xyz(second)?);
-                let flow = static_flow(&source, 3, motion);
-                (source, target, flow, first.clone())
-            }
-        };
+        let [source, target, flow] = self.source.read_frames()?;
+        let file = self.source.file();
         let Some(crop) = self.crop else {
             return finite_pair(FlowPair { name: self.name.clone(), source, target, flow }, &file);
         };

@@ -2,12 +2,10 @@
 //! (or kept whole where the test split scores every point), the whole frames the occupancy
 //! grids are built from, and the neighbourhoods the flow network convolves over.
 
-use super::datasets::TaskData;
+use super::flow_pair::FlowPair;
 use super::flow_source::{FlowEntry, SensorFrame};
 use super::sampling::in_spatial_order;
-use super::scene_flow::FlowPair;
-use super::splits::sample_indices;
-use crate::config::Experiment;
+use super::splits::{Split, sample_indices};
 use crate::error::{PccnError, Result};
 use crate::geometry::{CloudBatch, NeighborWindow, Neighborhood, search_neighbors};
 
@@ -65,20 +63,20 @@ pub struct FlowSplits {
 
 impl FlowSplits {
     /// The pairs of `split` (validation has none).
-    pub fn get(&self, split: super::Split) -> &[FlowEntry] {
+    pub fn get(&self, split: Split) -> &[FlowEntry] {
         match split {
-            super::Split::Train => &self.train,
-            super::Split::Val => &[],
-            super::Split::Test => &self.test,
+            Split::Train => &self.train,
+            Split::Val => &[],
+            Split::Test => &self.test,
         }
     }
 
     /// Pair `i` of `split` read, subsampled (the same points every time) and its neighbourhoods
     /// found.
-    pub fn sample(&self, split: super::Split, i: usize) -> Result<FlowSample> {
+    pub fn sample(&self, split: Split, i: usize) -> Result<FlowSample> {
         let (salt, points) = match split {
-            super::Split::Train => (1, Some(self.points_per_frame)),
-            super::Split::Val | super::Split::Test => (2, self.test_points),
+            Split::Train => (1, Some(self.points_per_frame)),
+            Split::Val | Split::Test => (2, self.test_points),
         };
         let pair = self.get(split)[i].read()?;
         flow_sample(&pair, points, self.window, self.seed ^ salt ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
@@ -107,16 +105,6 @@ pub fn flow_sample(pair: &FlowPair, points: Option<usize>, window: NeighborWindo
     let cross_neighbors = search_neighbors(&other, &own, window).map_err(named)?;
     let full_frames = [pair.source.clone(), pair.target.clone()];
     Ok(FlowSample { name: pair.name.clone(), source, target, flow, source_neighbors, cross_neighbors, full_frames })
-}
-
-/// Lists the experiment's pairs (see the dataset's [`FlowData::list`](super::datasets::FlowData::list)).
-pub fn load_flow(experiment: &Experiment) -> Result<FlowSplits> {
-    match experiment.spec().dataset.data() {
-        TaskData::Flow(dataset) => dataset.list(experiment.spec().neighbors, experiment.spec().training.seed),
-        other @ (TaskData::Segmentation(_) | TaskData::Classification(_)) => {
-            Err(PccnError::Unsupported(format!("{}: a {} experiment, not a scene-flow one", experiment.path().display(), other.task())))
-        }
-    }
 }
 
 #[cfg(test)]

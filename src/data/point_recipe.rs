@@ -4,7 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::datasets::{DatasetSpec, TaskData};
 use super::segmentation_batch::SegmentationCloud;
 use crate::config::CropBox;
 use crate::error::{PccnError, Result};
@@ -82,14 +81,6 @@ impl PointRecipe {
     /// Lidar scans: `x, y, z, intensity` in the sensor frame, inside `crop`.
     pub fn lidar(crop: Option<CropBox>) -> Self {
         PointRecipe { features: vec![PointFeature::Xyz, PointFeature::Intensity], xyz_origin: XyzOrigin::AsRead, crop }
-    }
-
-    /// The recipe of a segmentation dataset; `None` for the other tasks' datasets.
-    pub fn of_dataset(dataset: &DatasetSpec) -> Option<Self> {
-        match dataset.data() {
-            TaskData::Segmentation(dataset) => Some(dataset.recipe()),
-            TaskData::Classification(_) | TaskData::Flow(_) => None,
-        }
     }
 
     /// Input values per point.

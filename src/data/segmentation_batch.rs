@@ -5,6 +5,9 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use crate::geometry::{CloudBatch, NeighborError, NeighborWindow, Neighborhood, search_neighbors};
 use crate::nn::NeighborTensors;
 
+/// The label a point gets when its raw id maps to no class; skipped by the metrics and the loss.
+pub const IGNORE_LABEL: u32 = u32::MAX;
+
 /// One cloud with a label per point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SegmentationCloud {

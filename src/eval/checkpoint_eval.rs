@@ -8,12 +8,13 @@ use super::classification::{ClassificationReport, predict_classes};
 use super::flow::evaluate_flow;
 use super::segmentation::{evaluate_segmentation, save_cloud_predictions};
 use super::trained_model::TrainedRun;
-use crate::config::{Overrides, Task};
-use crate::data::{Split, cloud_neighborhoods, list_segmentation, load_flow, load_shapes};
+use crate::config::Task;
+use crate::data::{Split, cloud_neighborhoods};
 use crate::error::{PccnError, Result};
+use crate::experiment::Overrides;
+use crate::experiment::{list_segmentation, load_flow, load_shapes};
 use crate::metrics::{ConfusionMatrix, FlowReport, ProtocolReport, SegmentationReport};
 use crate::models::{build_flow_model, model_grid};
-use crate::viz::PictureStyle;
 
 /// The metrics of one task.
 #[derive(Clone, Debug, Serialize)]
@@ -173,7 +174,7 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
             let parameters = burn::module::Module::num_params(&trained);
             let model = if options.keep_batch_norm { trained } else { trained.fold_batch_norm() };
             let grid = model_grid(&spec.model);
-            let style = PictureStyle::of_dataset(&spec.dataset);
+            let style = spec.dataset.picture_style();
             let mut kept = Vec::new();
             let protocol = dataset.test_protocol.as_ref().filter(|_| split == Split::Test);
             let mut in_protocol = vec![false; entries.len()];

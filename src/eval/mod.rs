@@ -7,7 +7,6 @@ mod flow;
 mod segmentation;
 mod trained_model;
 
-pub use crate::viz::PictureStyle;
 pub use checkpoint_eval::{CheckpointEvaluation, EvalOptions, Report, evaluate_checkpoint};
 pub use classification::{ClassificationReport, predict_classes};
 pub use flow::{evaluate_flow, flow_metrics, predict_flow, save_flow_predictions};

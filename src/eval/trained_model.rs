@@ -6,9 +6,9 @@ use std::path::Path;
 use burn::tensor::Device;
 
 use crate::checkpoint::Checkpoint;
-use crate::config::{Experiment, Overrides};
 use crate::data::{PointRecipe, TaskData};
 use crate::error::{PccnError, Result};
+use crate::experiment::{Experiment, Overrides};
 use crate::models::{SegmentationNet, ShapeClassifier, build_classifier, build_segmentation_model};
 
 /// A checkpoint opened with its experiment.
@@ -52,7 +52,7 @@ impl TrainedRun {
     /// # Errors
     /// When the experiment is not a segmentation experiment.
     pub fn point_recipe(&self) -> Result<PointRecipe> {
-        PointRecipe::of_dataset(&self.experiment.spec().dataset).ok_or_else(|| {
+        self.experiment.spec().dataset.recipe().ok_or_else(|| {
             PccnError::Unsupported(format!(
                 "{}: a {} experiment, not a segmentation one",
                 self.checkpoint.location().display(),

@@ -5,8 +5,8 @@ use rayon::prelude::*;
 
 use super::cloud_batch::CloudBatch;
 use super::neighbor_error::NeighborError;
-use super::neighbor_search::check_inputs;
 use super::neighborhood::{NeighborWindow, Neighborhood, fill_row, squared_distance};
+use super::search_inputs::check_inputs;
 
 /// Neighbours of every query point by comparing it with every support point of its cloud.
 /// Same contract as [`search_neighbors`](super::search_neighbors); `O(m * n)`.

@@ -9,6 +9,7 @@ mod key_sort;
 mod neighbor_error;
 mod neighbor_search;
 mod neighborhood;
+mod search_inputs;
 mod spatial_order;
 mod voxel_grid;
 

@@ -15,6 +15,7 @@ use super::chunked_knn::chunked_knn;
 use super::cloud_batch::CloudBatch;
 use super::neighbor_error::{NeighborError, PointRole};
 use super::neighborhood::{NeighborWindow, Neighborhood, fill_row, squared_distance};
+use super::search_inputs::check_inputs;
 
 /// Queries per rayon task: small enough to balance two cores, large enough to amortise.
 const QUERIES_PER_TASK: usize = 256;
@@ -176,20 +177,6 @@ impl<const D: usize> CloudIndex for CloudTree<D> {
             },
         );
     }
-}
-
-/// Checks both batches and the window before any search.
-pub(crate) fn check_inputs(support: &CloudBatch, queries: &CloudBatch, window: NeighborWindow) -> Result<(), NeighborError> {
-    window.validate()?;
-    support.validate(PointRole::Support)?;
-    queries.validate(PointRole::Query)?;
-    if support.dim != queries.dim {
-        return Err(NeighborError::DimensionMismatch { support: support.dim, query: queries.dim });
-    }
-    if support.clouds() != queries.clouds() {
-        return Err(NeighborError::CloudCountMismatch { support: support.clouds(), query: queries.clouds() });
-    }
-    Ok(())
 }
 
 /// The candidates for one query: at least the `k` nearest (within the radius, if any), and

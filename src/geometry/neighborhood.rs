@@ -47,7 +47,7 @@ impl NeighborWindow {
             NeighborWindow::Radius { radius, .. } if !(radius.is_finite() && radius > 0.0) => {
                 Err(NeighborError::InvalidWindow(format!("radius must be a positive finite number, got {radius}")))
             }
-            _ => Ok(()),
+            NeighborWindow::Knn { .. } | NeighborWindow::Radius { .. } => Ok(()),
         }
     }
 }

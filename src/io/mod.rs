@@ -1,9 +1,10 @@
-//! File formats: NumPy `.npy` arrays, raw velodyne scans, coloured PLY, user point files
+//! File formats: NumPy `.npy` arrays, OFF meshes, raw velodyne scans, coloured PLY, user point files
 //! (PLY, LAS/LAZ, text, `.npy`, `.bin`) read into named columns, atomic writes, UTF-8 text.
 
 mod atomic;
 mod listing;
 mod npy;
+mod off_mesh;
 mod ply;
 mod point_file;
 mod text;
@@ -12,6 +13,7 @@ mod velodyne;
 pub use atomic::write_atomically;
 pub use listing::sorted_entries;
 pub use npy::{NpyArray, NpyData, read_npy, write_npy_f32, write_npy_i64};
+pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use ply::write_ply;
 pub use point_file::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
 pub(crate) use text::line_column;

@@ -14,32 +14,6 @@ pub fn model_size<M: Module>(model: &M) -> (usize, f64) {
     (params, params as f64 * 4.0 / 1e6)
 }
 
-/// The parameter count and size in MB of the network `experiment` trains, built freshly (no
-/// data read; a 3D-FCN + PCCN's `init_from` is not read either: the same shapes).
-///
-/// # Errors
-/// A classifier whose classes are only known from its data folders.
-pub fn experiment_model_size(experiment: &crate::config::Experiment, device: &Device) -> Result<(usize, f64)> {
-    let spec = &experiment.spec().model;
-    let classes = experiment.classes();
-    Ok(match spec.task() {
-        crate::config::Task::Segmentation => {
-            let recipe = crate::data::PointRecipe::of_dataset(&experiment.spec().dataset)
-                .ok_or_else(|| PccnError::Unsupported(format!("{} needs a segmentation dataset", spec.name())))?;
-            model_size(&build_segmentation_model(spec, recipe.feature_dim(), classes, device)?)
-        }
-        crate::config::Task::Classification => {
-            if classes == 0 {
-                return Err(PccnError::Unsupported(
-                    "the classes of a folder dataset are counted from its folders: train it to see its size".into(),
-                ));
-            }
-            model_size(&build_classifier(spec, crate::data::SHAPE_FEATURES, classes, device)?)
-        }
-        crate::config::Task::Flow => model_size(&build_flow_model(spec, device)?),
-    })
-}
-
 /// A trained 3D-FCN's backbone and first fully convolutional layer, read from `checkpoint` (a
 /// run of a `VoxelFcn` experiment with the same `fcn` settings and classes).
 ///

@@ -8,7 +8,7 @@ use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Device, Tensor};
 
-use super::pointnet::{PointwiseLayer, stack};
+use super::pointwise_layer::{PointwiseLayer, stack};
 use crate::nn::{global_max_pool, linear_rows};
 
 /// Configuration of a [`FeatureTransform`].

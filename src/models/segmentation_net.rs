@@ -29,7 +29,7 @@ impl SegmentationNet {
         let stride = match self {
             SegmentationNet::Fcn(fcn) => fcn.features.stride(),
             SegmentationNet::FcnPccn(net) => net.fcn.stride(),
-            _ => return None,
+            SegmentationNet::Indoor(_) | SegmentationNet::Driving(_) | SegmentationNet::PointNet(_) => return None,
         };
         grid.map(|g| (*g, stride))
     }

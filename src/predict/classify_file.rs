@@ -1,27 +1,24 @@
 //! One user file through a shape classifier: its points sampled and normalised as the training
 //! shapes were, and the class scores.
 
+use std::collections::BTreeMap;
+use std::time::Instant;
+
 use burn::tensor::Device;
 use burn::tensor::activation::softmax;
-use serde::Serialize;
+use indicatif::ProgressBar;
 
-use crate::data::{SHAPE_FEATURES, SegmentationBatch, SegmentationCloud, normalize_to_unit_sphere, sample_indices};
+use super::input_files::InputFile;
+use super::report::{ClassScore, FilePrediction, PredictOptions};
+use crate::data::{SHAPE_FEATURES, SegmentationBatch, SegmentationCloud, TaskData, sample_indices};
 use crate::error::{PccnError, Result};
+use crate::eval::TrainedRun;
 use crate::geometry::NeighborWindow;
-use crate::io::PointTable;
+use crate::io::{PointTable, normalize_to_unit_sphere, read_point_file};
 use crate::models::ShapeClassifier;
 
 /// Seed of the sample drawn from a file with more points than the network was trained on.
 const SAMPLE_SEED: u64 = 0xC1A5_5EED;
-
-/// A class and its softmax score.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ClassScore {
-    /// The class name.
-    pub class: String,
-    /// Its probability.
-    pub score: f32,
-}
 
 /// The `top` most likely classes of the shape in `table`, best first. The file's points are
 /// sampled down to `points` (the training shapes' count; all of them when fewer) and
@@ -67,4 +64,44 @@ pub fn classify_table(
         .take(top)
         .map(|(c, score)| ClassScore { class: class_names.get(c).cloned().unwrap_or_else(|| format!("class {c}")), score })
         .collect())
+}
+
+/// Every input file classified by the network of `run`: `(what the network reads, one
+/// prediction per file)`.
+pub(super) fn classify_files(
+    run: &TrainedRun,
+    inputs: &[InputFile],
+    options: &PredictOptions,
+    device: &Device,
+    bar: &ProgressBar,
+) -> Result<(String, Vec<FilePrediction>)> {
+    let spec = run.experiment.spec();
+    let class_names = run.class_names();
+    let points = match spec.dataset.data() {
+        TaskData::Classification(dataset) => dataset.points(),
+        TaskData::Segmentation(_) | TaskData::Flow(_) => {
+            return Err(PccnError::Unsupported(format!(
+                "{}: a classifier of a dataset that is not a shape set",
+                run.checkpoint.location().display()
+            )));
+        }
+    };
+    let model = run.classifier(class_names.len(), device)?;
+    let mut files = Vec::with_capacity(inputs.len());
+    for input in inputs {
+        let started = Instant::now();
+        let table = read_point_file(&input.path, &options.read)?;
+        let top = classify_table(&model, &table, points, spec.neighbors, &class_names, options.top.max(1), device)?;
+        files.push(FilePrediction {
+            input: input.path.display().to_string(),
+            points: table.len(),
+            classes: BTreeMap::new(),
+            top,
+            mean_flow: None,
+            outputs: vec![],
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        bar.inc(1);
+    }
+    Ok(("xyz (normalised to the unit sphere)".to_string(), files))
 }

@@ -1,16 +1,21 @@
 //! Scene flow between two of the user's clouds: every point of the first frame gets its motion
 //! towards the second, written as PLY (`x y z fx fy fz`) with a flow picture and an overlay.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use burn::tensor::Device;
+use indicatif::ProgressBar;
 
+use super::input_files::InputFile;
+use super::report::{FilePrediction, PredictOptions};
 use crate::data::FlowSample;
 use crate::error::{PccnError, Result};
-use crate::eval::predict_flow;
+use crate::eval::{TrainedRun, predict_flow};
 use crate::geometry::{CloudBatch, NeighborWindow, VoxelGrid, search_neighbors};
-use crate::io::{PointTable, write_atomically};
-use crate::models::FlowNet;
+use crate::io::{PointTable, read_point_file, write_atomically};
+use crate::models::{FlowNet, build_flow_model, model_grid};
 
 /// The flow of every point of `first` towards `second` (both whole, as read: they must be in
 /// the frame the network was trained in), `[n, 3]`.
@@ -86,6 +91,48 @@ fn flow_ply_bytes(positions: &[f32], flow: &[f32], origin: [f64; 3]) -> Vec<u8> 
         }
     }
     bytes
+}
+
+/// The flow from each input file to the next by the network of `run`: `(what the network
+/// reads, one prediction per pair)`.
+pub(super) fn predict_flow_files(
+    run: &TrainedRun,
+    inputs: &[InputFile],
+    options: &PredictOptions,
+    device: &Device,
+    bar: &ProgressBar,
+) -> Result<(String, Vec<FilePrediction>)> {
+    let spec = run.experiment.spec();
+    if inputs.len() < 2 {
+        return Err(PccnError::Unsupported(format!(
+            "{}: a scene-flow checkpoint needs two clouds (or more: the flow from each to the next), got {}",
+            run.checkpoint.location().display(),
+            inputs.len()
+        )));
+    }
+    let model = build_flow_model(&spec.model, device).and_then(|m| run.checkpoint.load_model(m))?;
+    let grid = model_grid(&spec.model).expect("a flow network reads a grid");
+    let mut files = Vec::with_capacity(inputs.len() - 1);
+    let mut second = read_point_file(&inputs[0].path, &options.read)?;
+    for pair in inputs.windows(2) {
+        let started = Instant::now();
+        let first = std::mem::replace(&mut second, read_point_file(&pair[1].path, &options.read)?);
+        let sample = predict_table_flow(&model, &first, &second, spec.neighbors, &grid, device)?;
+        let outputs = write_flow_files(&options.output, &pair[0].stem, &sample, first.origin)?;
+        let mean = sample.flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() as f64).sum::<f64>()
+            / first.len().max(1) as f64;
+        files.push(FilePrediction {
+            input: format!("{} -> {}", pair[0].path.display(), pair[1].path.display()),
+            points: first.len(),
+            classes: BTreeMap::new(),
+            top: vec![],
+            mean_flow: Some(mean),
+            outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        bar.inc(1);
+    }
+    Ok(("xyz of both frames, as read".to_string(), files))
 }
 
 #[cfg(test)]

@@ -2,17 +2,25 @@
 //! trained on, every point predicted, and written back as `<stem>.pred.ply` (and, for LAS/LAZ
 //! input, a copy with the classification field set).
 
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use burn::tensor::Device;
+use indicatif::ProgressBar;
 
-use crate::config::ExperimentFile;
-use crate::data::PointRecipe;
+use super::bars::block_bar;
+use super::input_files::InputFile;
+use super::report::{FilePrediction, PredictOptions};
+use crate::data::{PointRecipe, for_each_prefetched};
 use crate::error::{PccnError, Result};
-use crate::eval::{PictureStyle, PlannedCloud, plan_read_cloud, predict_planned_reporting};
+use crate::eval::{PlannedCloud, TrainedRun, plan_read_cloud, predict_planned_reporting};
+use crate::experiment::ExperimentFile;
 use crate::geometry::VoxelGrid;
 use crate::io::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
-use crate::models::SegmentationNet;
+use crate::models::{SegmentationNet, model_grid};
+use crate::viz::PictureStyle;
 
 /// The class written for points the network did not see (outside the training crop).
 pub const NOT_PREDICTED: u32 = 255;
@@ -86,4 +94,81 @@ pub fn write_file_predictions(dir: &Path, stem: &str, file: &PlannedFile, classe
         written.push(las);
     }
     Ok(written)
+}
+
+/// Every input file through the segmentation network of `run`, files read and planned on a
+/// prefetch thread while the one before runs: `(what the network reads, one prediction per
+/// file)`.
+pub(super) fn segment_files(
+    run: &TrainedRun,
+    inputs: &[InputFile],
+    options: &PredictOptions,
+    device: &Device,
+    bar: &ProgressBar,
+) -> Result<(String, Vec<FilePrediction>)> {
+    let spec = run.experiment.spec();
+    let class_names = run.class_names();
+    let recipe = run.point_recipe()?;
+    let trained = run.segmentation_network(device)?;
+    let model = if options.keep_batch_norm { trained } else { trained.fold_batch_norm() };
+    let grid = model_grid(&spec.model);
+    let style = spec.dataset.picture_style();
+    let mut files = Vec::with_capacity(inputs.len());
+    let stopped = for_each_prefetched(
+        inputs.len(),
+        1,
+        |i| Ok::<_, PccnError>((Instant::now(), plan_file(&inputs[i].path, &options.read, &recipe, spec)?)),
+        |i, planned| {
+            let step = || -> Result<FilePrediction> {
+                let (started, file) = planned?;
+                let name = inputs[i].path.display().to_string();
+                bar.set_message(name.clone());
+                let passes = file.planned.passes();
+                // A large cloud evaluated in blocks: a bar over its blocks.
+                let blocks = if passes > 1 && !options.quiet { block_bar(passes) } else { ProgressBar::hidden() };
+                let classes = predict_file(&model, &file, spec, grid.as_ref(), device, |done| {
+                    blocks.set_position(done as u64);
+                    blocks.set_message(name.clone());
+                })?;
+                blocks.finish_and_clear();
+                let outputs = write_file_predictions(&options.output, &inputs[i].stem, &file, &classes, style)?;
+                Ok(FilePrediction {
+                    input: inputs[i].path.display().to_string(),
+                    points: classes.len(),
+                    classes: class_counts(&classes, &class_names),
+                    top: vec![],
+                    mean_flow: None,
+                    outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+                    seconds: started.elapsed().as_secs_f64(),
+                })
+            };
+            bar.inc(1);
+            match step() {
+                Ok(prediction) => {
+                    files.push(prediction);
+                    ControlFlow::Continue(())
+                }
+                Err(e) => ControlFlow::Break(e),
+            }
+        },
+    );
+    if let Some(e) = stopped {
+        bar.abandon();
+        return Err(e);
+    }
+    Ok((recipe.describe(), files))
+}
+
+/// Points per class name; [`NOT_PREDICTED`] counts as `not predicted`.
+fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
+    let mut counts = BTreeMap::new();
+    for &c in classes {
+        let name = if c == NOT_PREDICTED {
+            "not predicted".to_string()
+        } else {
+            names.get(c as usize).cloned().unwrap_or_else(|| format!("class {c}"))
+        };
+        *counts.entry(name).or_insert(0) += 1;
+    }
+    counts
 }

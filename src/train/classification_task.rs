@@ -5,9 +5,10 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use super::loss::cross_entropy_sum;
 use super::segmentation_task::{augmentation_seed, with_neighborhood};
 use super::task::{LossSum, TrainingTask, Validation};
-use crate::config::Experiment;
-use crate::data::{SegmentationBatch, SegmentationCloud, ShapeSplits, augment, cloud_neighborhoods, load_shapes};
+use crate::data::{SegmentationBatch, SegmentationCloud, ShapeSplits, augment, cloud_neighborhoods};
 use crate::error::Result;
+use crate::experiment::Experiment;
+use crate::experiment::load_shapes;
 use crate::geometry::Neighborhood;
 use crate::models::{ShapeClassifier, build_classifier};
 

@@ -4,9 +4,10 @@ use burn::tensor::{Device, Tensor};
 
 use super::segmentation_task::augmentation_seed;
 use super::task::{LossSum, TrainingTask, Validation};
-use crate::config::Experiment;
-use crate::data::{FlowBatch, FlowSample, FlowSplits, Split, load_flow};
+use crate::data::{FlowBatch, FlowSample, FlowSplits, Split};
 use crate::error::Result;
+use crate::experiment::Experiment;
+use crate::experiment::load_flow;
 use crate::geometry::{CloudBatch, NeighborWindow, VoxelGrid, search_neighbors};
 use crate::models::{FlowNet, model_grid};
 use crate::nn::sum_all;

@@ -3,8 +3,8 @@
 //! unfinished one (`--resume` continues it), or a run of another experiment.
 
 use crate::checkpoint::{Checkpoint, CheckpointStore};
-use crate::config::{Difference, Experiment, Overrides, first_difference};
 use crate::error::{PccnError, Result};
+use crate::experiment::{Difference, Experiment, Overrides, first_difference};
 
 /// What [`RunFolder::inspect`] found.
 #[derive(Clone, Debug)]
@@ -85,7 +85,7 @@ mod tests {
     use std::path::{Path, PathBuf};
 
     use super::*;
-    use crate::train::TrainingState;
+    use crate::checkpoint::TrainingState;
 
     fn experiment(dir: &Path, epochs: usize) -> Experiment {
         let text = format!(

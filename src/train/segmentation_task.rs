@@ -6,19 +6,20 @@ use burn::tensor::{Device, Tensor, TensorData};
 use super::loss::{class_weights, cross_entropy_sum};
 use super::task::{LossSum, TrainingTask, Validation, percent};
 use crate::checkpoint::data_order_seed;
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use std::sync::Arc;
 
-use crate::data::{ExampleCache, ExampleSpec, SegmentationCloud, SegmentationDataset, Split, augment, draw_example, list_segmentation};
+use crate::data::{ExampleCache, ExampleSpec, SegmentationCloud, SegmentationSplits, Split, augment, draw_example};
 use crate::error::{PccnError, Result};
 use crate::eval::evaluate_segmentation;
+use crate::experiment::list_segmentation;
 use crate::geometry::{Neighborhood, VoxelGrid};
 use crate::models::{SegmentationNet, model_grid};
 
 /// A segmentation experiment's data, listed.
 pub struct SegmentationTask<'a> {
     experiment: &'a Experiment,
-    dataset: SegmentationDataset,
+    dataset: SegmentationSplits,
     weights: Option<Vec<f32>>,
     grid: Option<VoxelGrid>,
     /// Examples that are the same every epoch (every point, no augmentation), kept once made.
@@ -167,7 +168,7 @@ impl TrainingTask for SegmentationTask<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Overrides;
+    use crate::experiment::Overrides;
 
     fn experiment(sampling: &str) -> Experiment {
         let text = format!(

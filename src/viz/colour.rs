@@ -50,6 +50,28 @@ pub fn paper_7_palette(class: u32) -> [u8; 3] {
     PAPER_7_COLOURS.get(class as usize).copied().unwrap_or([255, 255, 255])
 }
 
+/// Display colours of the 13 S3DIS classes, in `crate::data::INDOOR_CLASSES` order (sRGB).
+const INDOOR_COLOURS: [[u8; 3]; 13] = [
+    [0, 255, 0],     // ceiling
+    [0, 0, 255],     // floor
+    [0, 255, 255],   // wall
+    [255, 255, 0],   // beam
+    [255, 0, 255],   // column
+    [100, 100, 255], // window
+    [200, 200, 100], // door
+    [255, 0, 0],     // chair
+    [170, 120, 200], // table
+    [10, 200, 100],  // bookcase
+    [200, 100, 100], // sofa
+    [200, 200, 200], // board
+    [50, 50, 50],    // clutter
+];
+
+/// Colour of one of the 13 indoor classes (0..=12), white beyond.
+pub fn indoor_palette(class: u32) -> [u8; 3] {
+    INDOOR_COLOURS.get(class as usize).copied().unwrap_or([255, 255, 255])
+}
+
 /// Segments of the Middlebury colour wheel (Baker et al. 2011): red-yellow, yellow-green,
 /// green-cyan, cyan-blue, blue-magenta, magenta-red.
 const WHEEL_SEGMENTS: [usize; 6] = [15, 6, 4, 11, 13, 6];

@@ -31,7 +31,7 @@ mod training_curves;
 
 pub use bev_view::BevView;
 pub use chart::{CHART_FONT, Chart, chart_font, write_chart};
-pub use colour::{class_palette, flow_colour, max_flow_magnitude, paper_7_palette};
+pub use colour::{class_palette, flow_colour, indoor_palette, max_flow_magnitude, paper_7_palette};
 pub use confusion_picture::{ConfusionPicture, write_confusion_picture};
 pub use draw::{BACKGROUND, render_points};
 pub use figures::{

@@ -16,20 +16,10 @@ pub enum PictureStyle {
 }
 
 impl PictureStyle {
-    /// The style of a dataset's predictions (the indoor colours for a dataset that is not
-    /// segmented).
-    pub fn of_dataset(dataset: &crate::data::DatasetSpec) -> Self {
-        use crate::data::TaskData;
-        match dataset.data() {
-            TaskData::Segmentation(dataset) => dataset.picture_style(),
-            TaskData::Classification(_) | TaskData::Flow(_) => PictureStyle::Indoor,
-        }
-    }
-
     /// The colour of class `c` (white for the ignore label and unknown classes).
     pub fn colour(self, c: u32) -> [u8; 3] {
         match self {
-            PictureStyle::Indoor => crate::data::INDOOR_CLASSES.get(c as usize).map_or([255, 255, 255], |k| k.colour),
+            PictureStyle::Indoor => super::indoor_palette(c),
             PictureStyle::Driving | PictureStyle::Distinct => super::class_palette(c),
             PictureStyle::DrivingPaper7 => super::paper_7_palette(c),
         }

@@ -1,38 +1,26 @@
-//! The datasets an experiment can name, one module each: its RON payload, its checks, how its
-//! files become splits and what `--dry-run` says of it. [`DatasetSpec`] only delegates.
+//! The datasets an experiment can name, one folder each: its RON payload, its checks, how its
+//! files become splits, how one cloud (or pair, or shape) is read and what `--dry-run` says of
+//! it. [`DatasetSpec`] is the only match on datasets, and it only delegates.
 //!
-//! Adding a dataset: a module with a payload type implementing [`Dataset`] and one of
-//! [`SegmentationData`], [`ShapeData`] or [`FlowData`], plus one arm in each match below.
+//! Adding a dataset: a folder here with a payload type implementing
+//! [`DatasetConfig`](super::DatasetConfig) and one of [`SegmentationData`](super::SegmentationData),
+//! [`ShapeData`](super::ShapeData) or [`FlowData`](super::FlowData), plus one variant and one
+//! arm in each of the two matches below (`docs/adding-a-dataset.md` walks through one).
 
-mod folder;
-mod lidar_flow;
-mod modelnet40;
-mod s3dis;
-mod scene_flow;
-mod semantic_kitti;
-mod shape_folder;
-mod synthetic_rooms;
-
-use std::path::{Path, PathBuf};
+pub(crate) mod folder;
+pub(crate) mod lidar_flow;
+pub(crate) mod modelnet40;
+pub(crate) mod s3dis;
+pub(crate) mod scene_flow;
+pub(crate) mod semantic_kitti;
+pub(crate) mod shape_folder;
+pub(crate) mod synthetic;
 
 use serde::{Deserialize, Serialize};
 
-pub use folder::{FolderCloud, FolderDataset};
-pub use lidar_flow::{LidarFlowDataset, SweepRange, SweepSource};
-pub use modelnet40::ModelNet40Dataset;
-pub use s3dis::{HorizontalAxis, RoomCut, S3disDataset};
-pub use scene_flow::SceneFlowDataset;
-pub use semantic_kitti::{DrivingClassMap, ScanRange, SemanticKittiDataset};
-pub use shape_folder::ShapeFolderDataset;
-pub use synthetic_rooms::SyntheticRoomsDataset;
-
-use super::flow_splits::FlowSplits;
-use super::modelnet::ModelNetSplit;
 use super::point_recipe::PointRecipe;
-use super::segmentation_dataset::SegmentationDataset;
-use crate::config::{ConfigCheck, ConfigError, Task};
-use crate::error::Result;
-use crate::geometry::NeighborWindow;
+use super::task_data::{DatasetConfig, TaskData};
+use crate::config::Task;
 use crate::viz::PictureStyle;
 
 /// The dataset of an experiment, written by its name and its fields:
@@ -41,27 +29,27 @@ use crate::viz::PictureStyle;
 #[serde(deny_unknown_fields)]
 pub enum DatasetSpec {
     /// Procedurally generated indoor rooms in the S3DIS class set: needs no download.
-    SyntheticRooms(SyntheticRoomsDataset),
+    SyntheticRooms(synthetic::SyntheticRoomsDataset),
     /// Stanford 3D Indoor Spaces, `Stanford3dDataset_v1.2_Aligned_Version`.
-    S3dis(S3disDataset),
+    S3dis(s3dis::S3disDataset),
     /// SemanticKITTI: `sequences/NN/{velodyne,labels}`.
-    SemanticKitti(SemanticKittiDataset),
+    SemanticKitti(semantic_kitti::SemanticKittiDataset),
     /// ModelNet40 (or ModelNet10) meshes, `<class>/{train,test}/*.off`.
-    ModelNet40(ModelNet40Dataset),
+    ModelNet40(modelnet40::ModelNet40Dataset),
     /// The user's own labelled point files: `ROOT/train`, `ROOT/val`, `ROOT/test`.
-    Folder(FolderDataset),
+    Folder(folder::FolderDataset),
     /// The user's own shapes for classification: a folder per class under `train/` and `test/`.
-    ShapeFolder(ShapeFolderDataset),
+    ShapeFolder(shape_folder::ShapeFolderDataset),
     /// Scene flow pairs as preprocessed by HPLFlowNet, `<id>/pc1.npy` and `pc2.npy`.
-    SceneFlow(SceneFlowDataset),
+    SceneFlow(scene_flow::SceneFlowDataset),
     /// Consecutive lidar sweeps of KITTI tracking and SemanticKITTI sequences, with ground-truth
     /// flow from the poses (and tracklets).
-    LidarFlow(LidarFlowDataset),
+    LidarFlow(lidar_flow::LidarFlowDataset),
 }
 
 impl DatasetSpec {
     /// The dataset behind the variant.
-    pub fn dataset(&self) -> &dyn Dataset {
+    pub fn dataset(&self) -> &dyn DatasetConfig {
         match self {
             DatasetSpec::SyntheticRooms(d) => d,
             DatasetSpec::S3dis(d) => d,
@@ -75,7 +63,7 @@ impl DatasetSpec {
     }
 
     /// The dataset behind the variant, to change.
-    pub fn dataset_mut(&mut self) -> &mut dyn Dataset {
+    pub fn dataset_mut(&mut self) -> &mut dyn DatasetConfig {
         match self {
             DatasetSpec::SyntheticRooms(d) => d,
             DatasetSpec::S3dis(d) => d,
@@ -98,6 +86,24 @@ impl DatasetSpec {
         self.dataset().data()
     }
 
+    /// How a segmentation dataset's points become the network's input; `None` for the other
+    /// tasks' datasets.
+    pub fn recipe(&self) -> Option<PointRecipe> {
+        match self.data() {
+            TaskData::Segmentation(dataset) => Some(dataset.recipe()),
+            TaskData::Classification(_) | TaskData::Flow(_) => None,
+        }
+    }
+
+    /// How prediction files are coloured (the indoor colours for a dataset that is not
+    /// segmented).
+    pub fn picture_style(&self) -> PictureStyle {
+        match self.data() {
+            TaskData::Segmentation(dataset) => dataset.picture_style(),
+            TaskData::Classification(_) | TaskData::Flow(_) => PictureStyle::Indoor,
+        }
+    }
+
     /// Classes the labels name (0 for flow, and for a shape folder until its folders are read).
     pub fn classes(&self) -> usize {
         match self.data() {
@@ -106,90 +112,6 @@ impl DatasetSpec {
             TaskData::Flow(_) => 0,
         }
     }
-}
-
-/// What every dataset does, whatever its task.
-pub trait Dataset {
-    /// Its data, as the interface of its task.
-    fn data(&self) -> TaskData<'_>;
-
-    /// Checks its values and that its data folder holds the expected layout (nothing is read
-    /// beyond a folder listing); errors locate the field in the experiment file.
-    fn check(&self, check: &ConfigCheck) -> std::result::Result<(), ConfigError>;
-
-    /// `--data-root`: reads from `root` instead; `Err` says why the dataset has no folder.
-    fn set_root(&mut self, root: PathBuf) -> std::result::Result<(), String>;
-}
-
-/// A dataset's data through its task's interface.
-pub enum TaskData<'a> {
-    /// A class per point.
-    Segmentation(&'a dyn SegmentationData),
-    /// A class per shape.
-    Classification(&'a dyn ShapeData),
-    /// Motion per point between two frames.
-    Flow(&'a dyn FlowData),
-}
-
-impl TaskData<'_> {
-    /// The task.
-    pub fn task(&self) -> Task {
-        match self {
-            TaskData::Segmentation(_) => Task::Segmentation,
-            TaskData::Classification(_) => Task::Classification,
-            TaskData::Flow(_) => Task::Flow,
-        }
-    }
-}
-
-/// A dataset of clouds labelled per point.
-pub trait SegmentationData {
-    /// Class names, in label order.
-    fn class_names(&self) -> Vec<String>;
-
-    /// How a cloud's points become the network's input.
-    fn recipe(&self) -> PointRecipe;
-
-    /// How prediction files are coloured.
-    fn picture_style(&self) -> PictureStyle;
-
-    /// Lists the clouds of every split (not read: counts come from the dataset index, which
-    /// reads only the clouds it does not know yet).
-    fn list(&self) -> Result<SegmentationDataset>;
-}
-
-/// A dataset of shapes labelled with one class each.
-pub trait ShapeData {
-    /// Classes, when fixed by the dataset (0: counted from the class folders when loaded).
-    fn class_count(&self) -> usize;
-
-    /// Class names, in label order (reads the class folders).
-    fn class_names(&self) -> Result<Vec<String>>;
-
-    /// Points sampled per shape.
-    fn points(&self) -> usize;
-
-    /// Independent samplings of every training shape and of every test shape.
-    fn samplings(&self) -> (usize, usize);
-
-    /// The folder reported when a split is empty.
-    fn root(&self) -> &Path;
-
-    /// Every shape of `split` (`"train"` or `"test"`), sampled with `seed`.
-    fn load_split(&self, split: &str, seed: u64) -> Result<ModelNetSplit>;
-
-    /// Shapes per class, for `--dry-run` (reads every file once).
-    fn describe(&self) -> Result<String>;
-}
-
-/// A dataset of frame pairs with the motion of every point of the first frame.
-pub trait FlowData {
-    /// Lists the training and test pairs (reads only what the listing needs: calibration and
-    /// poses), to be subsampled with `seed` and searched in `window` when read.
-    fn list(&self, window: NeighborWindow, seed: u64) -> Result<FlowSplits>;
-
-    /// Pairs and points, for `--dry-run` (reads every pair once).
-    fn describe(&self) -> Result<String>;
 }
 
 #[cfg(test)]

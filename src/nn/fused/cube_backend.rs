@@ -19,7 +19,8 @@ use super::cube_kernels::{
     forward_kernel, grad_kernel_weight_partial_kernel, grad_projected_kernel, grad_query_kernel, grad_support_kernel,
     sum_kernel_weight_partials_kernel,
 };
-use super::extension::{CallShape, FusedConvBackend, FusedConvGradients, call_shape, dims2, read_indices};
+use super::extension::{CallShape, FusedConvBackend, FusedConvGradients, call_shape};
+use super::tensor_reads::{dims2, read_indices};
 
 /// Output rows per block of the kernel-weight gradient's partial sums.
 const ROWS_PER_BLOCK: usize = 64;

@@ -15,12 +15,7 @@
 
 use std::arch::x86_64::*;
 
-use super::edge_kernel::{EdgeActivation, EdgeProblem, activate};
-
-/// Whether this CPU can run [`forward_blocked`].
-pub(super) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-}
+use super::edge_problem::{EdgeActivation, EdgeProblem, activate};
 
 /// How many flat slots ahead the support rows (`B_j`, `P_j`) are prefetched: neighbours are
 /// scattered over memory, and a block otherwise waits on them.

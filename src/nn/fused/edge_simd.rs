@@ -14,14 +14,9 @@
 
 use std::arch::x86_64::*;
 
-use super::edge_kernel::{EdgeActivation, EdgeProblem, activate};
+use super::edge_problem::{EdgeActivation, EdgeProblem, activate};
 use super::flipped_units::FlippedUnits;
 use crate::left_pack::LEFT_PACK;
-
-/// Whether this CPU can run the functions here.
-pub(super) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-}
 
 #[inline]
 #[target_feature(enable = "avx2,fma")]

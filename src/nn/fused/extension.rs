@@ -15,11 +15,13 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::fusion::custom::TensorSpec;
 use burn::backend::tensor::{FloatTensor, IntTensor};
-use burn::backend::{AutodiffBackend, Backend, DType, ExtensionType, Flex, NdArray, Shape, TensorMetadata, backend_extension};
-use burn::tensor::{TensorData, try_read_sync};
+use burn::backend::{AutodiffBackend, Backend, ExtensionType, Flex, NdArray, Shape, TensorMetadata, backend_extension};
+use burn::tensor::TensorData;
 use rayon::prelude::*;
 
-use super::edge_kernel::{EdgeActivation, EdgeProblem, edge_backward, edge_forward};
+use super::edge_kernel::{edge_backward, edge_forward};
+use super::edge_problem::{EdgeActivation, EdgeProblem};
+use super::tensor_reads::{dims2, read_floats, read_indices};
 use crate::profile::{Phase, timed};
 
 /// The gradients of [`FusedConvBackend::fused_edge_conv_backward`], each shaped like its input.
@@ -38,7 +40,7 @@ pub struct FusedConvGradients<B: Backend> {
     pub b1: FloatTensor<B>,
 }
 
-/// The fused separable continuous convolution (see [`super::edge_kernel`] for the maths).
+/// The fused separable continuous convolution (see `nn/fused/edge_kernel.rs` for the maths).
 #[backend_extension(Flex, NdArray, Cube, Fusion, Autodiff)]
 pub trait FusedConvBackend: Backend {
     /// `h_i = sum_s w_is * (act(A_i - B_j) W1 + b1) ⊙ P_j` with `j = indices[i, s]`.
@@ -246,32 +248,6 @@ impl HostData<'_> {
             h,
             o,
         }
-    }
-}
-
-pub(super) fn dims2<T: TensorMetadata>(t: &T, what: &str) -> [usize; 2] {
-    let shape = t.shape();
-    assert_eq!(shape.num_dims(), 2, "{what} must be a matrix, got shape {shape:?}");
-    shape.dims::<2>()
-}
-
-pub(super) fn read_floats<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
-    let data = try_read_sync(B::float_into_data(t)).expect("CPU backends read synchronously").expect("reading a CPU tensor cannot fail");
-    data.convert::<f32>().into_vec::<f32>().expect("converted to f32")
-}
-
-/// Support indices as `u32`, each checked to be in `0..n`.
-pub(super) fn read_indices<B: Backend>(t: IntTensor<B>, n: usize) -> Vec<u32> {
-    let data = try_read_sync(B::int_into_data(t)).expect("CPU backends read synchronously").expect("reading a CPU tensor cannot fail");
-    let check = |x: i64| -> u32 {
-        assert!(x >= 0 && (x as usize) < n, "neighbour index {x} is outside the {n} support points");
-        x as u32
-    };
-    // In parallel: a lidar frame's table has millions of entries, converted once per layer.
-    match data.dtype() {
-        DType::I64 => data.as_slice::<i64>().expect("i64").par_iter().map(|&x| check(x)).collect(),
-        DType::I32 => data.as_slice::<i32>().expect("i32").par_iter().map(|&x| check(x as i64)).collect(),
-        _ => data.convert::<i64>().as_slice::<i64>().expect("i64").par_iter().map(|&x| check(x)).collect(),
     }
 }
 

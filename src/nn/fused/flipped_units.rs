@@ -23,7 +23,7 @@
 //! to which the extra row adds.
 //! `PCCN_NO_FLIPPED_UNITS=1` turns it off, to compare.
 
-use super::edge_kernel::{EdgeActivation, EdgeProblem};
+use super::edge_problem::{EdgeActivation, EdgeProblem};
 use super::rows_matmul::rows_times;
 
 /// About how many slots are sampled to choose the units to flip (whole rows, evenly spaced:

@@ -109,16 +109,18 @@ impl std::fmt::Display for HostKernel {
     }
 }
 
+/// Whether this CPU can run the AVX-512 kernels (`edge_avx512.rs`).
 pub(super) fn avx512_cpu() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return super::edge_avx512::available();
+    return std::arch::is_x86_feature_detected!("avx512f");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
 
+/// Whether this CPU can run the AVX2 + FMA kernels (`edge_simd.rs`).
 pub(super) fn avx2_cpu() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return super::edge_simd::available();
+    return std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }

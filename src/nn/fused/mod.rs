@@ -13,14 +13,17 @@ mod cube_backend;
 mod cube_kernels;
 mod edge_avx512;
 mod edge_kernel;
+mod edge_problem;
 mod edge_simd;
 mod extension;
 mod flipped_units;
 mod fused_conv;
 mod host_kernel;
 mod rows_matmul;
+mod tensor_reads;
 
-pub use edge_kernel::{EdgeActivation, EdgeGradients, EdgeProblem, edge_backward, edge_forward};
+pub use edge_kernel::{edge_backward, edge_forward};
+pub use edge_problem::{EdgeActivation, EdgeGradients, EdgeProblem};
 pub use extension::{FusedConvBackend, FusedConvGradients};
 pub use fused_conv::{fused_edge_conv, fused_supported};
 pub use host_kernel::{

@@ -22,8 +22,8 @@ use burn::tensor::{Tensor, TensorData};
 use burn_cubecl::CubeBackend;
 use rayon::prelude::*;
 
-use super::extension::read_floats;
 use super::host_kernel::{HostKernel, note_row_products, selected_host_kernel};
+use super::tensor_reads::read_floats;
 use crate::profile::{Phase, timed};
 
 /// Rows per rayon task.
