@@ -1,4 +1,4 @@
-//! File formats: NumPy `.npy` arrays, OFF meshes, raw velodyne scans, coloured PLY, user point files
+//! File formats: NumPy `.npy` arrays, OFF meshes, TensorBoard event records, raw velodyne scans, coloured PLY, user point files
 //! (PLY, LAS/LAZ, text, `.npy`, `.bin`) read into named columns, atomic writes, UTF-8 text.
 
 mod atomic;
@@ -8,6 +8,8 @@ mod off_mesh;
 mod ply;
 mod point_file;
 mod text;
+mod tf_event;
+mod tf_record;
 mod velodyne;
 
 pub use atomic::write_atomically;
@@ -18,4 +20,6 @@ pub use ply::write_ply;
 pub use point_file::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
 pub(crate) use text::line_column;
 pub use text::read_text;
+pub use tf_event::{Event, FILE_VERSION};
+pub use tf_record::{RecordPrefix, encode_record, masked_crc32c, read_records};
 pub use velodyne::read_velodyne_bin;

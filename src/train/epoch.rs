@@ -73,13 +73,14 @@ pub(super) struct FinishedEpoch {
 impl<T: TrainingTask> Epoch<'_, '_, T> {
     /// Trains the epoch's batches from where `state` says it stands (a checkpoint written
     /// inside the epoch skips the batches already done), updating `model`, `optimizer` and
-    /// `state.step`.
+    /// `state.step`; `on_step` hears each step's number and loss.
     pub(super) fn train(
         &self,
         model: &mut Option<T::Model>,
         optimizer: &mut ModuleOptimizer,
         state: &mut TrainingState,
         last_checkpoint: &Option<PathBuf>,
+        on_step: &mut dyn FnMut(usize, f32),
     ) -> EpochEnd {
         let (t, epoch, task) = (self.training, self.epoch, self.task);
         let lr = learning_rate(&t.schedule, t.learning_rate, epoch, t.epochs);
@@ -117,6 +118,7 @@ impl<T: TrainingTask> Epoch<'_, '_, T> {
                     Err(e) => return ControlFlow::Break(EpochEnd::Failed(e)),
                     Ok((loss, batch_points)) => {
                         state.step += 1;
+                        on_step(state.step, loss);
                         loss_sum += loss as f64;
                         points += batch_points;
                     }

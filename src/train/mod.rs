@@ -6,6 +6,7 @@ mod best;
 mod classification_task;
 pub mod data_parallel;
 mod epoch;
+mod event_log;
 mod flow_task;
 mod interrupt;
 mod loss;
@@ -21,6 +22,7 @@ mod task;
 mod train_error;
 mod trainer;
 
+pub use event_log::{EVENT_FILE, EventLog};
 pub use flow_task::{multi_layer_mse, multi_layer_squared_error};
 pub use interrupt::{Interrupt, SIGINT, SIGTERM, signal_name};
 pub use loss::{class_weights, cross_entropy, cross_entropy_sum};

@@ -14,6 +14,7 @@ use burn::tensor::{Device, Tensor};
 use super::best::is_better;
 use super::data_parallel::StepDevices;
 use super::epoch::{Epoch, EpochEnd, FinishedEpoch};
+use super::event_log::EventLog;
 use super::interrupt::signal_name;
 use super::options::TrainOptions;
 use super::progress::Progress;
@@ -44,6 +45,8 @@ pub(super) struct Run<'a, 'scope, T: TrainingTask> {
     last_checkpoint: Option<PathBuf>,
     parameters: usize,
     curves_failed: bool,
+    /// The TensorBoard log; `None` once it failed (said once: it is for people, like the curves).
+    events: Option<EventLog>,
 }
 
 impl<'a, 'scope, T: TrainingTask> Run<'a, 'scope, T> {
@@ -92,6 +95,7 @@ impl<'a, 'scope, T: TrainingTask> Run<'a, 'scope, T> {
         write_atomically(&run_dir.join("experiment.ron"), experiment.to_ron().as_bytes())?;
         let (parameters, megabytes) = model_size(&model);
         let progress = Progress::new(t.epochs, state.epoch, options.quiet);
+        let events = EventLog::open(&run_dir, state.step).map_err(|e| progress.println(&format!("warning: no TensorBoard log: {e}"))).ok();
         progress.println(&format!(
             "training {} ({}) on {}: {parameters} parameters ({megabytes:.2} MB), {} (data ready in {listed_in:.1} s), run folder {}",
             spec.name,
@@ -115,6 +119,7 @@ impl<'a, 'scope, T: TrainingTask> Run<'a, 'scope, T> {
             last_checkpoint,
             parameters,
             curves_failed: false,
+            events,
         })
     }
 
@@ -132,7 +137,9 @@ impl<'a, 'scope, T: TrainingTask> Run<'a, 'scope, T> {
                 epoch,
                 started,
             };
-            let end = batches.train(&mut self.model, &mut self.optimizer, &mut self.state, &self.last_checkpoint);
+            let (events, progress) = (&mut self.events, &self.progress);
+            let mut log_step = |step: usize, loss: f32| log_scalars(events, progress, step, &[("train/loss".to_string(), loss as f64)]);
+            let end = batches.train(&mut self.model, &mut self.optimizer, &mut self.state, &self.last_checkpoint, &mut log_step);
             let finished = match end {
                 EpochEnd::Failed(e) => {
                     self.progress.finish();
@@ -178,6 +185,7 @@ impl<'a, 'scope, T: TrainingTask> Run<'a, 'scope, T> {
             let checkpoint = format!("epoch-{:04}", epoch + 1);
             self.state.best = Some(BestRecord { checkpoint, metric: metric.into(), value, epoch: epoch + 1 });
         }
+        log_scalars(&mut self.events, &self.progress, self.state.step, &epoch_scalars(&record, validation.as_ref()));
         let summary = validation.map_or_else(|| "no validation split".to_string(), |v| v.summary);
         self.progress.end_epoch(&epoch_line(&record, t.epochs, &summary));
         self.state.history.push(record);
@@ -339,6 +347,33 @@ fn adam(experiment: &Experiment) -> ModuleOptimizer {
     let t = &experiment.spec().training;
     let decay = (t.weight_decay > 0.0).then(|| WeightDecayConfig::new(t.weight_decay as f32));
     AdamConfig::new().with_beta_1(t.adam.beta1).with_beta_2(t.adam.beta2).with_epsilon(t.adam.epsilon).with_weight_decay(decay).init()
+}
+
+/// Logs `scalars` at `step` to TensorBoard; the first failure is said and ends the log.
+fn log_scalars(events: &mut Option<EventLog>, progress: &Progress, step: usize, scalars: &[(String, f64)]) {
+    if let Some(log) = events
+        && let Err(e) = log.scalars(step, scalars)
+    {
+        progress.println(&format!("warning: the TensorBoard log stops here: {e}"));
+        *events = None;
+    }
+}
+
+/// What TensorBoard shows of an epoch: `train/...` from its record, `validation/<metric>` and
+/// `validation/iou/<class>`.
+fn epoch_scalars(record: &EpochRecord, validation: Option<&super::task::Validation>) -> Vec<(String, f64)> {
+    let mut scalars = vec![
+        ("train/epoch_loss".to_string(), record.train_loss),
+        ("train/learning_rate".to_string(), record.learning_rate),
+        ("train/points_per_second".to_string(), record.points_per_second),
+        ("train/data_wait".to_string(), record.data_wait),
+        ("train/epoch_seconds".to_string(), record.seconds),
+    ];
+    if let Some(v) = validation {
+        scalars.extend(v.metrics.iter().map(|(name, value)| (format!("validation/{name}"), *value)));
+        scalars.extend(v.per_class_iou.iter().map(|(class, iou)| (format!("validation/iou/{class}"), *iou)));
+    }
+    scalars
 }
 
 /// The line printed at the end of an epoch.

@@ -145,6 +145,7 @@ impl TrainingTask for SegmentationTask<'_> {
             metrics,
             score: miou.map(|v| ("val_miou", v, true)),
             summary: format!("val mIoU {}  mAcc {}  pointAcc {}", percent(miou), percent(macc), percent(acc)),
+            per_class_iou: (0..matrix.classes()).filter_map(|c| Some((self.dataset.class_names.get(c)?.clone(), matrix.iou(c)?))).collect(),
         }))
     }
 

@@ -15,6 +15,9 @@ pub struct Validation {
     pub score: Option<(&'static str, f64, bool)>,
     /// A short line for the progress output.
     pub summary: String,
+    /// `(class, IoU)` of every class present in the validation split (segmentation), for
+    /// TensorBoard.
+    pub per_class_iou: Vec<(String, f64)>,
 }
 
 /// A batch's loss before the division that makes it a mean: a batch split over several devices
