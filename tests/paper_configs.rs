@@ -180,7 +180,7 @@ fn a_network_must_match_its_dataset() {
     );
     let err = Experiment::from_source(Path::new("x.ron"), &text, &Overrides::default()).unwrap_err().to_string();
     assert!(err.contains("DrivingPccn is a segmentation network but the dataset is a classification dataset"), "{err}");
-    let weighted = small("modelnet40").replace("        seed: 1,", "        class_weights: InverseLogFrequency,\n        seed: 1,");
+    let weighted = small("modelnet40").replace("        epochs: 20,", "        class_weights: InverseLogFrequency,\n        epochs: 20,");
     let err = Experiment::from_source(Path::new("w.ron"), &weighted, &Overrides::default()).unwrap_err().to_string();
     assert!(err.contains("training.class_weights") && err.contains("are for segmentation"), "{err}");
 }

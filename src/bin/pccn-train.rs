@@ -85,6 +85,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Err(why) => println!("network: {name}, size unknown before its data is read ({why})"),
         }
         let experiment = Experiment::load(&file, &overrides)?;
+        if !experiment.bases().is_empty() {
+            let bases: Vec<String> = experiment.bases().iter().map(|b| b.display().to_string()).collect();
+            print!("{} starts from {}; in full:\n{}", file.display(), bases.join(", then "), experiment.to_ron());
+        }
         print!("{}", pccn::experiment::describe_dataset(&experiment)?);
         return Ok(ExitCode::SUCCESS);
     }

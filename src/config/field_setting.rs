@@ -82,7 +82,7 @@ fn fields_in(text: &str, span: Range<usize>) -> Vec<(String, Range<usize>)> {
 
 /// The fields written directly inside the value at `span` (`(a: 1, b: X(c: 2))` gives `a`
 /// and `b`, not `c`), each with the byte range of its value.
-fn fields_of(text: &str, span: Range<usize>) -> Vec<(String, Range<usize>)> {
+pub(crate) fn fields_of(text: &str, span: Range<usize>) -> Vec<(String, Range<usize>)> {
     let bytes = text.as_bytes();
     let mut fields = Vec::new();
     let mut depth = 0usize;

@@ -17,7 +17,7 @@ pub(crate) use config_error::Location;
 pub use config_error::{ConfigError, DataHint};
 pub use crop_box::CropBox;
 pub use field_setting::FieldSetting;
-pub(crate) use field_setting::set_field;
+pub(crate) use field_setting::{fields_of, set_field};
 pub use find::{CONFIG_DIR, find_config};
 pub(crate) use some_wrappers::blank_some_wrappers;
 pub use task::Task;

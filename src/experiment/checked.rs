@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::experiment_file::ExperimentFile;
+use super::inheritance::resolve_bases;
 use crate::config::{ClassWeights, ConfigCheck, ConfigError, FieldSetting, Location, LrSchedule, blank_some_wrappers, set_field};
 use crate::device::DeviceChoice;
 use crate::geometry::NeighborWindow;
@@ -30,6 +31,7 @@ pub struct Overrides {
 pub struct Experiment {
     spec: ExperimentFile,
     path: PathBuf,
+    bases: Vec<PathBuf>,
 }
 
 impl Experiment {
@@ -61,15 +63,27 @@ impl Experiment {
     }
 
     fn checked(path: &Path, text: &str, overrides: &Overrides, data: bool) -> Result<Self, ConfigError> {
+        let resolved = resolve_bases(path, text)?;
+        let text = resolved.text.as_str();
         // Optional fields are written bare (`output: "runs/a"`), not as `Some("runs/a")`.
-        let mut spec: ExperimentFile = parse_experiment(text).map_err(|e| ConfigError::Parse {
+        let parsed = parse_experiment(text).map_err(|e| ConfigError::Parse {
             at: Location { path: path.to_path_buf(), line_col: Some((e.span.start.line, e.span.start.col)) },
             message: e.code.to_string(),
-        })?;
+        });
         let checker = ConfigCheck { path, text, data };
-        apply_overrides(&mut spec, overrides, &checker)?;
-        checker.validate(&spec)?;
-        Ok(Experiment { spec, path: path.to_path_buf() })
+        let checked = parsed.and_then(|mut spec| {
+            apply_overrides(&mut spec, overrides, &checker)?;
+            checker.validate(&spec)?;
+            Ok(spec)
+        });
+        let spec = checked.map_err(|e| with_bases(e, &resolved.bases))?;
+        Ok(Experiment { spec, path: path.to_path_buf(), bases: resolved.bases })
+    }
+
+    /// The experiment files this one starts from (`base`), nearest first; empty when it has no
+    /// base.
+    pub fn bases(&self) -> &[PathBuf] {
+        &self.bases
     }
 
     /// The validated values.
@@ -105,7 +119,21 @@ impl Experiment {
     }
 }
 
-/// How experiment text is read: optional fields are written bare (`output: "runs/a"`).
+/// `error` saying which bases the file starts from (a field it does not write comes from them,
+/// and the error's line is that of the bracket the base's fields were added before).
+fn with_bases(error: ConfigError, bases: &[PathBuf]) -> ConfigError {
+    if bases.is_empty() {
+        return error;
+    }
+    let from = bases.iter().map(|b| b.display().to_string()).collect::<Vec<_>>().join(", then ");
+    let note = format!(" (this file starts from {from}: the fields it does not write are that file's)");
+    match error {
+        ConfigError::Parse { at, message } => ConfigError::Parse { at, message: message + &note },
+        ConfigError::Invalid { at, field, message } => ConfigError::Invalid { at, field, message: message + &note },
+        other @ (ConfigError::NotFound { .. } | ConfigError::Read { .. } | ConfigError::MissingData { .. }) => other,
+    }
+}
+
 /// How experiment text is read: optional fields written bare (`output: "runs/a"`), and a dataset
 /// whose payload is its own type written `Folder(root: ...)`, not `Folder((root: ...))`.
 fn ron_options() -> ron::Options {

@@ -6,6 +6,7 @@
 mod checked;
 mod difference;
 mod experiment_file;
+mod inheritance;
 mod loading;
 mod model_size;
 
