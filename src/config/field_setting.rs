@@ -149,6 +149,8 @@ fn value_end(bytes: &[u8], start: usize, limit: usize) -> usize {
         }
         i += 1;
     }
+    // An unterminated string runs to the end of the text (damaged files): never past `limit`.
+    let mut i = i.min(limit);
     // Trailing whitespace belongs to the separator, not the value.
     while i > start && bytes[i - 1].is_ascii_whitespace() {
         i -= 1;
