@@ -127,6 +127,7 @@ fn a_folder_of_ply_files_trains_evaluates_and_predicts() {
         top: 5,
         quiet: true,
         keep_batch_norm: false,
+        html: true,
     };
     let predicted = predict_files(&options).unwrap();
     assert_eq!(predicted.features, "xyz + rgb");
@@ -136,6 +137,10 @@ fn a_folder_of_ply_files_trains_evaluates_and_predicts() {
     assert_eq!(written.len(), test_room.len());
     assert_eq!(&written.labels("class").unwrap(), evaluated);
     assert_eq!(written.positions().unwrap(), test_room.positions);
+    // --html: the page beside it, naming the classes it counts (tests/viewer.rs opens pages).
+    let page = std::fs::read_to_string(out.join("room_t.html")).unwrap();
+    assert!(predicted.files[0].outputs.iter().any(|o| o.ends_with("room_t.html")));
+    assert!(page.contains("<canvas") && page.contains("\"classes\""), "a viewer page");
     // Class colours: the distinct palette a folder dataset is drawn in.
     let colours = written.colours().unwrap();
     for (i, &class) in evaluated.iter().enumerate().step_by(97) {
@@ -160,7 +165,8 @@ fn a_folder_of_ply_files_trains_evaluates_and_predicts() {
     if let Some(las) = common::shared_data("las/simple.las") {
         let options = PredictOptions { inputs: vec![las], ..options.clone() };
         let report = predict_files(&options).unwrap();
-        assert_eq!(report.files[0].outputs.len(), 2, "{:?}", report.files[0].outputs);
+        // The PLY, the LAS copy and the --html page.
+        assert_eq!(report.files[0].outputs.len(), 3, "{:?}", report.files[0].outputs);
         let ply = read_point_file(&out.join("simple.pred.ply"), &ReadOptions::default()).unwrap();
         let las = read_point_file(&out.join("simple.pred.las"), &ReadOptions::default()).unwrap();
         assert_eq!(las.len(), 1065);
@@ -284,6 +290,7 @@ fn a_folder_of_shapes_trains_a_classifier_and_predict_ranks_the_classes() {
         top: 5,
         quiet: true,
         keep_batch_norm: false,
+        html: false,
     };
     let report = predict_files(&options).unwrap();
     let top = &report.files[0].top;
@@ -319,6 +326,7 @@ fn a_flow_checkpoint_gives_the_flow_of_every_point_of_the_first_of_two_clouds() 
         top: 5,
         quiet: true,
         keep_batch_norm: false,
+        html: false,
     };
     let report = predict_files(&options).unwrap();
     assert_eq!(report.files.len(), 1);

@@ -65,6 +65,10 @@ struct Cli {
     /// before them (folding is the default: the same predictions, less work).
     #[arg(long)]
     keep_batch_norm: bool,
+    /// With --save-predictions: also a `<cloud>.html` page per segmented cloud that shows its
+    /// predicted and true classes in 3D in any browser.
+    #[arg(long, requires = "save_predictions")]
+    html: bool,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -93,6 +97,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         save_predictions: cli.save_predictions.clone(),
         keep_predictions: false,
         keep_batch_norm: cli.keep_batch_norm,
+        html: cli.html,
     };
     let started = std::time::Instant::now();
     let evaluation = evaluate_checkpoint(&checkpoint, &options)?;

@@ -69,6 +69,10 @@ struct Cli {
     /// before them (folding is the default: the same predictions, less work).
     #[arg(long)]
     keep_batch_norm: bool,
+    /// Also write `<stem>.html` per segmented file: a page that shows the cloud in 3D coloured by
+    /// its predicted classes (pccn-view writes such pages from any prediction file).
+    #[arg(long)]
+    html: bool,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -88,6 +92,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         top: cli.top,
         quiet: cli.quiet,
         keep_batch_norm: cli.keep_batch_norm,
+        html: cli.html,
     };
     let started = std::time::Instant::now();
     let report = predict_files(&options)?;

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::classification::{ClassificationReport, predict_classes};
 use super::flow::evaluate_flow;
-use super::segmentation::{evaluate_segmentation, save_cloud_predictions};
+use super::segmentation::{evaluate_segmentation, save_cloud_page, save_cloud_predictions};
 use super::trained_model::TrainedRun;
 use crate::config::Task;
 use crate::data::{Split, cloud_neighborhoods};
@@ -60,6 +60,9 @@ pub struct EvalOptions {
     /// of folded into the layers before them (folding is the default, ours: the same
     /// predictions within float rounding, less work).
     pub keep_batch_norm: bool,
+    /// With `save_predictions`: also a `<cloud>.html` page per segmented cloud, its predicted
+    /// and true classes in 3D ([`crate::viz::ViewerPage`]).
+    pub html: bool,
 }
 
 /// A scored checkpoint.
@@ -204,6 +207,8 @@ pub fn evaluate_checkpoint(checkpoint: &Path, options: &EvalOptions) -> Result<C
                         kept.push((cloud.name.clone(), predicted.to_vec()));
                     }
                     match &options.save_predictions {
+                        Some(dir) if options.html => save_cloud_predictions(dir, cloud, predicted, style)
+                            .and_then(|()| save_cloud_page(dir, cloud, predicted, &dataset.class_names, style)),
                         Some(dir) => save_cloud_predictions(dir, cloud, predicted, style),
                         None => Ok(()),
                     }

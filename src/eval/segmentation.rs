@@ -200,6 +200,30 @@ pub fn evaluate_segmentation(
     }
 }
 
+/// `<name>.html` in `dir`: the cloud in 3D coloured by its predicted or true classes, or by
+/// right / wrong ([`crate::viz::ViewerPage`]).
+///
+/// # Errors
+/// The page cannot be written (naming it).
+pub fn save_cloud_page(
+    dir: &Path,
+    cloud: &SegmentationCloud,
+    predicted: &[u32],
+    class_names: &[String],
+    style: PictureStyle,
+) -> Result<()> {
+    let view = crate::viz::ViewerCloud {
+        name: cloud.name.clone(),
+        positions: cloud.positions.clone(),
+        predicted: Some(predicted.to_vec()),
+        truth: Some(cloud.labels.clone()),
+        ..crate::viz::ViewerCloud::default()
+    };
+    let colours = (0..class_names.len() as u32).map(|c| style.colour(c)).collect();
+    let page = crate::viz::ViewerPage { title: cloud.name.clone(), class_names: class_names.to_vec(), colours, clouds: vec![view] };
+    crate::io::write_atomically(&dir.join(format!("{}.html", cloud.name)), page.html().as_bytes())
+}
+
 /// Writes, for one cloud, `<name>.pred.npy` and `<name>.labels.npy` (int64 `[n]`) and three
 /// coloured PLY files: `<name>.gt.ply`, `<name>.pred.ply` (class colours) and
 /// `<name>.errors.ply` (green where right, red where wrong); for driving scenes also the

@@ -28,6 +28,9 @@ pub struct PredictOptions {
     /// Run a segmentation network with its batch norms as trained instead of folded into the
     /// layers before them (the default; the same predictions within float rounding).
     pub keep_batch_norm: bool,
+    /// Also write `<stem>.html` per segmented file: the cloud in 3D coloured by its predicted
+    /// classes ([`crate::viz::ViewerPage`]).
+    pub html: bool,
 }
 
 /// What was predicted for one file.

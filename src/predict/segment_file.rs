@@ -18,9 +18,9 @@ use crate::error::{PccnError, Result};
 use crate::eval::{PlannedCloud, TrainedRun, plan_read_cloud, predict_planned_reporting};
 use crate::experiment::ExperimentFile;
 use crate::geometry::VoxelGrid;
-use crate::io::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
+use crate::io::{PointFormat, PointTable, ReadOptions, read_point_file, write_atomically, write_class_ply, write_las_classes};
 use crate::models::{SegmentationNet, model_grid};
-use crate::viz::PictureStyle;
+use crate::viz::{PictureStyle, ViewerCloud, ViewerPage};
 
 /// The class written for points the network did not see (outside the training crop).
 pub const NOT_PREDICTED: u32 = 255;
@@ -131,7 +131,10 @@ pub(super) fn segment_files(
                     blocks.set_message(name.clone());
                 })?;
                 blocks.finish_and_clear();
-                let outputs = write_file_predictions(&options.output, &inputs[i].stem, &file, &classes, style)?;
+                let mut outputs = write_file_predictions(&options.output, &inputs[i].stem, &file, &classes, style)?;
+                if options.html {
+                    outputs.push(write_file_page(&options.output, &inputs[i].stem, &file.table, &classes, &class_names, style)?);
+                }
                 Ok(FilePrediction {
                     input: inputs[i].path.display().to_string(),
                     points: classes.len(),
@@ -171,4 +174,22 @@ fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
         *counts.entry(name).or_insert(0) += 1;
     }
     counts
+}
+
+/// `<stem>.html` in `dir`: the file's points coloured by `classes` (one per row), its colours and
+/// intensity as further choices.
+fn write_file_page(dir: &Path, stem: &str, table: &PointTable, classes: &[u32], names: &[String], style: PictureStyle) -> Result<PathBuf> {
+    let cloud = ViewerCloud {
+        name: table.path.file_name().map_or_else(|| stem.to_string(), |n| n.to_string_lossy().into_owned()),
+        positions: table.positions()?,
+        predicted: Some(classes.to_vec()),
+        rgb: table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect()),
+        fields: table.column("intensity").map(|v| ("intensity".to_string(), v.to_vec())).into_iter().collect(),
+        ..ViewerCloud::default()
+    };
+    let colours = (0..names.len() as u32).map(|c| style.colour(c)).collect();
+    let page = ViewerPage { title: cloud.name.clone(), class_names: names.to_vec(), colours, clouds: vec![cloud] };
+    let path = dir.join(format!("{stem}.html"));
+    write_atomically(&path, page.html().as_bytes())?;
+    Ok(path)
 }

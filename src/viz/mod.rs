@@ -28,6 +28,7 @@ mod image;
 mod picture_style;
 mod png_file;
 mod training_curves;
+mod viewer_page;
 
 pub use bev_view::BevView;
 pub use chart::{CHART_FONT, Chart, chart_font, write_chart};
@@ -42,3 +43,4 @@ pub use image::{GAP_COLOUR, RgbImage};
 pub use picture_style::PictureStyle;
 pub use png_file::{encode_png, write_png};
 pub use training_curves::{TrainingCurves, write_training_curves};
+pub use viewer_page::{MAX_SHOWN_POINTS, ViewerCloud, ViewerPage};

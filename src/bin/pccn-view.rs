@@ -1,0 +1,118 @@
+//! `pccn-view FILE... [--output page.html]`: one self-contained HTML page that shows point files
+//! in 3D, coloured by their predicted class (a `class` field, as `pccn-predict` writes), their
+//! true class (a `label` field), right / wrong, their colours or any other field, with a legend
+//! that toggles each class. The page needs no network and no program besides a browser.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Parser;
+use pccn::io::{PointTable, ReadOptions, read_point_file, write_atomically};
+use pccn::viz::{ViewerCloud, ViewerPage, class_palette};
+
+const EXAMPLES: &str = "\
+Examples:
+  pccn-view predictions/scan.pred.ply                          writes predictions/scan.pred.html
+  pccn-view a.pred.ply b.pred.ply --output both.html           one page, a chooser between the clouds
+  pccn-view scan.pred.ply --checkpoint checkpoints/driving     the run's class names and colours
+  pccn-view frame0.flow.ply --second frame1.ply                the first frame moved by its flow, over the second";
+
+#[derive(Parser)]
+#[command(name = "pccn-view", version, about = "Write a self-contained HTML page that shows point files in 3D", after_help = EXAMPLES)]
+struct Cli {
+    /// Point files (PLY, LAS/LAZ, XYZ/TXT/CSV, .npy, KITTI .bin).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// The page written; default: the first file's name with `.html`.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Take the class names and colours from this run (or checkpoint) instead of `class N`.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Class names, in label order, comma-separated (instead of --checkpoint).
+    #[arg(long, value_delimiter = ',')]
+    classes: Vec<String>,
+    /// The second frame of a flow file (`fx fy fz` fields): drawn beside the moved first frame.
+    #[arg(long)]
+    second: Option<PathBuf>,
+}
+
+/// Fields that hold a predicted class, and a true one, in the order looked for.
+const PREDICTED: [&str; 4] = ["class", "prediction", "pred", "classification"];
+const TRUTH: [&str; 4] = ["label", "truth", "gt", "semantic"];
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("pccn-view: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let mut clouds = Vec::new();
+    for path in &cli.files {
+        let table = read_point_file(path, &ReadOptions::default())?;
+        clouds.push(cloud_of(path, &table)?);
+    }
+    if let Some(second) = &cli.second {
+        let table = read_point_file(second, &ReadOptions::default())?;
+        clouds[0].second = Some(table.positions()?);
+    }
+    let most = clouds.iter().flat_map(|c| c.predicted.iter().chain(c.truth.iter()).flatten()).filter(|&&c| c < 255).max().copied();
+    let (class_names, colours) = match (&cli.checkpoint, cli.classes.is_empty()) {
+        (Some(checkpoint), _) => {
+            let run = pccn::eval::TrainedRun::open(checkpoint, None, &pccn::experiment::Overrides::default())?;
+            let style = run.experiment.spec().dataset.picture_style();
+            let names = run.class_names();
+            let colours = (0..names.len() as u32).map(|c| style.colour(c)).collect();
+            (names, colours)
+        }
+        (None, false) => (cli.classes.clone(), (0..cli.classes.len() as u32).map(class_palette).collect()),
+        (None, true) => {
+            let count = most.map_or(0, |m| m + 1);
+            ((0..count).map(|c| format!("class {c}")).collect(), (0..count).map(class_palette).collect())
+        }
+    };
+    let output = cli.output.clone().unwrap_or_else(|| cli.files[0].with_extension("html"));
+    let title = cli.files.iter().map(|f| file_name(f)).collect::<Vec<_>>().join(", ");
+    let page = ViewerPage { title, class_names, colours, clouds };
+    write_atomically(&output, page.html().as_bytes())?;
+    println!("{}: {} cloud(s) -> {}", cli.files[0].display(), page.clouds.len(), output.display());
+    Ok(())
+}
+
+/// A file's points, classes and other fields for the page.
+fn cloud_of(path: &Path, table: &PointTable) -> anyhow::Result<ViewerCloud> {
+    let positions = table.positions()?;
+    let labels = |names: &[&str]| -> anyhow::Result<Option<Vec<u32>>> {
+        match names.iter().find(|n| table.has(n)) {
+            Some(name) => Ok(Some(table.labels(name)?)),
+            None => Ok(None),
+        }
+    };
+    let predicted = labels(&PREDICTED)?;
+    let truth = labels(&TRUTH)?;
+    let rgb = table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect());
+    let flow = match (table.column("fx"), table.column("fy"), table.column("fz")) {
+        (Some(x), Some(y), Some(z)) => Some(x.iter().zip(y).zip(z).flat_map(|((a, b), c)| [*a, *b, *c]).collect::<Vec<f32>>()),
+        _ => None,
+    };
+    let skip = |name: &str| {
+        ["x", "y", "z", "red", "green", "blue", "r", "g", "b", "fx", "fy", "fz"].contains(&name)
+            || PREDICTED.contains(&name)
+            || TRUTH.contains(&name)
+    };
+    let mut fields: Vec<(String, Vec<f32>)> =
+        table.names().into_iter().filter(|n| !skip(n)).filter_map(|n| Some((n.to_string(), table.column(n)?.to_vec()))).collect();
+    if let Some(flow) = &flow {
+        fields.push(("flow length".into(), flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).collect()));
+    }
+    Ok(ViewerCloud { name: file_name(path), positions, predicted, truth, fields, rgb, flow, second: None })
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
