@@ -53,6 +53,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let mut clouds = Vec::new();
+    for path in cli.files.iter().chain(&cli.second) {
+        anyhow::ensure!(path.is_file(), "{}: no such file", path.display());
+    }
     for path in &cli.files {
         let table = read_point_file(path, &ReadOptions::default())?;
         clouds.push(cloud_of(path, &table)?);
