@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use pccn::io::{PointTable, ReadOptions, read_point_file, write_atomically};
+use pccn::io::{ReadOptions, read_point_file, write_atomically};
 use pccn::viz::{ViewerCloud, ViewerPage, class_palette};
 
 const EXAMPLES: &str = "\
@@ -37,10 +37,6 @@ struct Cli {
     second: Option<PathBuf>,
 }
 
-/// Fields that hold a predicted class, and a true one, in the order looked for.
-const PREDICTED: [&str; 4] = ["class", "prediction", "pred", "classification"];
-const TRUTH: [&str; 4] = ["label", "truth", "gt", "semantic"];
-
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -58,7 +54,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     for path in &cli.files {
         let table = read_point_file(path, &ReadOptions::default())?;
-        clouds.push(cloud_of(path, &table)?);
+        clouds.push(ViewerCloud::from_table(&file_name(path), &table)?);
     }
     if let Some(second) = &cli.second {
         let table = read_point_file(second, &ReadOptions::default())?;
@@ -85,35 +81,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     write_atomically(&output, page.html().as_bytes())?;
     println!("{}: {} cloud(s) -> {}", cli.files[0].display(), page.clouds.len(), output.display());
     Ok(())
-}
-
-/// A file's points, classes and other fields for the page.
-fn cloud_of(path: &Path, table: &PointTable) -> anyhow::Result<ViewerCloud> {
-    let positions = table.positions()?;
-    let labels = |names: &[&str]| -> anyhow::Result<Option<Vec<u32>>> {
-        match names.iter().find(|n| table.has(n)) {
-            Some(name) => Ok(Some(table.labels(name)?)),
-            None => Ok(None),
-        }
-    };
-    let predicted = labels(&PREDICTED)?;
-    let truth = labels(&TRUTH)?;
-    let rgb = table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect());
-    let flow = match (table.column("fx"), table.column("fy"), table.column("fz")) {
-        (Some(x), Some(y), Some(z)) => Some(x.iter().zip(y).zip(z).flat_map(|((a, b), c)| [*a, *b, *c]).collect::<Vec<f32>>()),
-        _ => None,
-    };
-    let skip = |name: &str| {
-        ["x", "y", "z", "red", "green", "blue", "r", "g", "b", "fx", "fy", "fz"].contains(&name)
-            || PREDICTED.contains(&name)
-            || TRUTH.contains(&name)
-    };
-    let mut fields: Vec<(String, Vec<f32>)> =
-        table.names().into_iter().filter(|n| !skip(n)).filter_map(|n| Some((n.to_string(), table.column(n)?.to_vec()))).collect();
-    if let Some(flow) = &flow {
-        fields.push(("flow length".into(), flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).collect()));
-    }
-    Ok(ViewerCloud { name: file_name(path), positions, predicted, truth, fields, rgb, flow, second: None })
 }
 
 fn file_name(path: &Path) -> String {

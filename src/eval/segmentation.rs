@@ -219,8 +219,7 @@ pub fn save_cloud_page(
         truth: Some(cloud.labels.clone()),
         ..crate::viz::ViewerCloud::default()
     };
-    let colours = (0..class_names.len() as u32).map(|c| style.colour(c)).collect();
-    let page = crate::viz::ViewerPage { title: cloud.name.clone(), class_names: class_names.to_vec(), colours, clouds: vec![view] };
+    let page = crate::viz::ViewerPage::styled(cloud.name.clone(), class_names.to_vec(), style, vec![view]);
     crate::io::write_atomically(&dir.join(format!("{}.html", cloud.name)), page.html().as_bytes())
 }
 

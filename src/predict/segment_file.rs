@@ -176,19 +176,13 @@ fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
     counts
 }
 
-/// `<stem>.html` in `dir`: the file's points coloured by `classes` (one per row), its colours and
-/// intensity as further choices.
+/// `<stem>.html` in `dir`: the file's points coloured by `classes` (one per row), its own fields
+/// (a true class, colours, intensity) as further choices.
 fn write_file_page(dir: &Path, stem: &str, table: &PointTable, classes: &[u32], names: &[String], style: PictureStyle) -> Result<PathBuf> {
-    let cloud = ViewerCloud {
-        name: table.path.file_name().map_or_else(|| stem.to_string(), |n| n.to_string_lossy().into_owned()),
-        positions: table.positions()?,
-        predicted: Some(classes.to_vec()),
-        rgb: table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect()),
-        fields: table.column("intensity").map(|v| ("intensity".to_string(), v.to_vec())).into_iter().collect(),
-        ..ViewerCloud::default()
-    };
-    let colours = (0..names.len() as u32).map(|c| style.colour(c)).collect();
-    let page = ViewerPage { title: cloud.name.clone(), class_names: names.to_vec(), colours, clouds: vec![cloud] };
+    let name = table.path.file_name().map_or_else(|| stem.to_string(), |n| n.to_string_lossy().into_owned());
+    let mut cloud = ViewerCloud::from_table(&name, table)?;
+    cloud.predicted = Some(classes.to_vec());
+    let page = ViewerPage::styled(name, names.to_vec(), style, vec![cloud]);
     let path = dir.join(format!("{stem}.html"));
     write_atomically(&path, page.html().as_bytes())?;
     Ok(path)

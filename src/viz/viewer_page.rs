@@ -4,7 +4,9 @@
 //! the second. Everything is inside the file: the data as base64 in a JSON block, the renderer
 //! (`viewer.js`, our own, drawing into a 2D canvas) as a script.
 
-use std::fmt::Write as _;
+use crate::error::Result;
+use crate::io::PointTable;
+use crate::viz::PictureStyle;
 
 /// Points drawn per cloud at most; a larger cloud is shown as an even subsample (the legend
 /// keeps the full counts). Measured in headless Chromium 156 on this project's 2-core CPU, with
@@ -36,6 +38,52 @@ pub struct ViewerCloud {
     pub second: Option<Vec<f32>>,
 }
 
+/// Fields that hold a predicted class, and a true one, in the order they are looked for.
+const PREDICTED_FIELDS: [&str; 4] = ["class", "prediction", "pred", "classification"];
+const TRUE_FIELDS: [&str; 4] = ["label", "truth", "gt", "semantic"];
+
+impl ViewerCloud {
+    /// A point file's points as the page shows them: its predicted class (a `class` field, as
+    /// `pccn-predict` writes) and true class (`label`) where it has them, its colours, its flow
+    /// (`fx fy fz`, with the flow length as a field) and every other field to colour by.
+    ///
+    /// # Errors
+    /// A file without x/y/z, or a class field that is not a non-negative integer (naming the
+    /// file and the row).
+    pub fn from_table(name: &str, table: &PointTable) -> Result<Self> {
+        let labels =
+            |names: &[&str]| -> Result<Option<Vec<u32>>> { names.iter().find(|n| table.has(n)).map(|n| table.labels(n)).transpose() };
+        let flow = match (table.column("fx"), table.column("fy"), table.column("fz")) {
+            (Some(x), Some(y), Some(z)) => Some(x.iter().zip(y).zip(z).flat_map(|((a, b), c)| [*a, *b, *c]).collect::<Vec<f32>>()),
+            _ => None,
+        };
+        let shown_otherwise = |field: &str| {
+            ["x", "y", "z", "red", "green", "blue", "r", "g", "b", "fx", "fy", "fz"].contains(&field)
+                || PREDICTED_FIELDS.contains(&field)
+                || TRUE_FIELDS.contains(&field)
+        };
+        let mut fields: Vec<(String, Vec<f32>)> = table
+            .names()
+            .into_iter()
+            .filter(|n| !shown_otherwise(n))
+            .filter_map(|n| Some((n.to_string(), table.column(n)?.to_vec())))
+            .collect();
+        if let Some(flow) = &flow {
+            fields.push(("flow length".into(), flow.chunks_exact(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).collect()));
+        }
+        Ok(ViewerCloud {
+            name: name.to_string(),
+            positions: table.positions()?,
+            predicted: labels(&PREDICTED_FIELDS)?,
+            truth: labels(&TRUE_FIELDS)?,
+            fields,
+            rgb: table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect()),
+            flow,
+            second: None,
+        })
+    }
+}
+
 /// A page of clouds sharing one class list.
 #[derive(Clone, Debug, Default)]
 pub struct ViewerPage {
@@ -50,6 +98,12 @@ pub struct ViewerPage {
 }
 
 impl ViewerPage {
+    /// A page of `clouds` whose classes `class_names` are coloured as `style` colours them.
+    pub fn styled(title: String, class_names: Vec<String>, style: PictureStyle, clouds: Vec<ViewerCloud>) -> Self {
+        let colours = (0..class_names.len() as u32).map(|c| style.colour(c)).collect();
+        ViewerPage { title, class_names, colours, clouds }
+    }
+
     /// The page as HTML.
     pub fn html(&self) -> String {
         let classes: Vec<serde_json::Value> = self
@@ -146,9 +200,7 @@ fn escape(text: &str) -> String {
             '>' => out.push_str("&gt;"),
             '&' => out.push_str("&amp;"),
             '"' => out.push_str("&quot;"),
-            c => {
-                let _ = out.write_char(c);
-            }
+            c => out.push(c),
         }
     }
     out
