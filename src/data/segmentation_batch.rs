@@ -86,7 +86,7 @@ impl SegmentationBatch {
         let k = clouds[0].1.k;
         let mut positions = Vec::with_capacity(n * 3);
         let mut features = Vec::with_capacity(n * feature_dim);
-        let mut labels = Vec::with_capacity(n);
+        let mut labels: Vec<i64> = Vec::with_capacity(n);
         let mut merged = Neighborhood { indices: Vec::with_capacity(n * k), valid: Vec::with_capacity(n * k), queries: n, k };
         let mut offsets = vec![0];
         for (cloud, neighborhood) in clouds {
@@ -100,6 +100,29 @@ impl SegmentationBatch {
             merged.valid.extend_from_slice(&neighborhood.valid);
             offsets.push(offsets.last().unwrap() + cloud.len());
         }
+        Self::assemble(positions, features, feature_dim, labels, merged, offsets, classes, device)
+    }
+
+    /// A batch of one cloud, its neighbourhood moved into the batch's neighbour table rather
+    /// than copied (a 2 M-point cloud's `[n, 32]` table is 256 MB on the host).
+    pub fn single(cloud: &SegmentationCloud, neighborhood: Neighborhood, classes: usize, device: &Device) -> Self {
+        let labels = cloud.labels.iter().map(|&l| l as i64).collect();
+        let offsets = vec![0, cloud.len()];
+        Self::assemble(cloud.positions.clone(), cloud.features.clone(), cloud.feature_dim, labels, neighborhood, offsets, classes, device)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        positions: Vec<f32>,
+        features: Vec<f32>,
+        feature_dim: usize,
+        mut labels: Vec<i64>,
+        merged: Neighborhood,
+        offsets: Vec<usize>,
+        classes: usize,
+        device: &Device,
+    ) -> Self {
+        let n = labels.len();
         // Ignored points are uploaded as -1 (devices store Int as i32) and masked.
         let limit = i64::try_from(classes).unwrap_or(i64::MAX).min(i32::MAX as i64);
         labels.iter_mut().filter(|l| **l >= limit).for_each(|l| *l = -1);

@@ -27,13 +27,15 @@ pub struct PlannedCloud {
     plan: Plan,
 }
 
+/// The neighbourhoods held here move into the network's batch when it runs (so they are not
+/// held twice); a plan predicted again searches again.
 enum Plan {
     /// The whole cloud and its neighbourhood.
-    Whole(Neighborhood),
+    Whole(Option<Neighborhood>),
     /// Rows of overlapping blocks; their neighbourhoods are found when each runs.
     Blocks(Vec<Vec<usize>>),
     /// A sample, its neighbourhood, and for every point its nearest sampled point.
-    Sample { rows: Vec<usize>, neighborhood: Neighborhood, nearest: Vec<u32> },
+    Sample { rows: Vec<usize>, neighborhood: Option<Neighborhood>, nearest: Vec<u32> },
 }
 
 fn neighborhood_of(cloud: &SegmentationCloud, window: NeighborWindow) -> Result<Neighborhood> {
@@ -48,7 +50,7 @@ pub fn plan_cloud(entry: &CloudEntry, eval: &EvalSpec, window: NeighborWindow) -
 /// Plans how `eval` runs the network over a cloud already read.
 pub fn plan_read_cloud(cloud: SegmentationCloud, eval: &EvalSpec, window: NeighborWindow) -> Result<PlannedCloud> {
     let plan = match *eval {
-        EvalSpec::EveryPoint => Plan::Whole(neighborhood_of(&cloud, window)?),
+        EvalSpec::EveryPoint => Plan::Whole(Some(neighborhood_of(&cloud, window)?)),
         EvalSpec::Blocks { points } => {
             Plan::Blocks(cover_with_blocks(&cloud.positions, points).map_err(|e| PccnError::format(&cloud.name, e.to_string()))?)
         }
@@ -62,7 +64,7 @@ pub fn plan_read_cloud(cloud: SegmentationCloud, eval: &EvalSpec, window: Neighb
             let nearest = search_neighbors(&support, &queries, NeighborWindow::Knn { k: 1 })
                 .map_err(|e| PccnError::format(&cloud.name, e.to_string()))?
                 .indices;
-            Plan::Sample { rows, neighborhood, nearest }
+            Plan::Sample { rows, neighborhood: Some(neighborhood), nearest }
         }
     };
     Ok(PlannedCloud { cloud, plan })
@@ -72,13 +74,13 @@ pub fn plan_read_cloud(cloud: SegmentationCloud, eval: &EvalSpec, window: Neighb
 fn logits_of(
     model: &SegmentationNet,
     cloud: &SegmentationCloud,
-    neighborhood: &Neighborhood,
+    neighborhood: Neighborhood,
     grid: Option<&VoxelGrid>,
     device: &Device,
     probabilities: bool,
 ) -> (Vec<f32>, usize) {
-    let batch = model.batch(&[(cloud, neighborhood)], usize::MAX, grid, device);
-    let logits = model.forward(&batch);
+    let batch = model.batch_single(cloud, neighborhood, usize::MAX, grid, device);
+    let logits = model.infer(&batch);
     let classes = logits.dims()[1];
     let values = if probabilities { softmax(logits, 1) } else { logits };
     (values.into_data().convert::<f32>().try_to_vec::<f32>().expect("float data"), classes)
@@ -106,7 +108,7 @@ impl PlannedCloud {
 /// The predicted class of every point of a planned cloud.
 pub fn predict_planned(
     model: &SegmentationNet,
-    planned: &PlannedCloud,
+    planned: &mut PlannedCloud,
     window: NeighborWindow,
     grid: Option<&VoxelGrid>,
     device: &Device,
@@ -118,21 +120,29 @@ pub fn predict_planned(
 /// [`PlannedCloud::passes`] (for a progress bar over a large cloud's blocks).
 pub fn predict_planned_reporting(
     model: &SegmentationNet,
-    planned: &PlannedCloud,
+    planned: &mut PlannedCloud,
     window: NeighborWindow,
     grid: Option<&VoxelGrid>,
     device: &Device,
     mut passed: impl FnMut(usize),
 ) -> Result<Vec<u32>> {
     let cloud = &planned.cloud;
-    match &planned.plan {
+    match &mut planned.plan {
         Plan::Whole(neighborhood) => {
+            let neighborhood = match neighborhood.take() {
+                Some(found) => found,
+                None => neighborhood_of(cloud, window)?,
+            };
             let (logits, classes) = logits_of(model, cloud, neighborhood, grid, device, false);
             passed(1);
             Ok(argmax_rows(&logits, classes))
         }
         Plan::Sample { rows, neighborhood, nearest } => {
             let sample = select_points(cloud, rows);
+            let neighborhood = match neighborhood.take() {
+                Some(found) => found,
+                None => neighborhood_of(&sample, window)?,
+            };
             let (logits, classes) = logits_of(model, &sample, neighborhood, grid, device, false);
             let predicted = argmax_rows(&logits, classes);
             passed(1);
@@ -143,7 +153,7 @@ pub fn predict_planned_reporting(
             let mut classes = 0;
             for (b, rows) in blocks.iter().enumerate() {
                 let block = select_points(cloud, rows);
-                let (probabilities, c) = logits_of(model, &block, &neighborhood_of(&block, window)?, grid, device, true);
+                let (probabilities, c) = logits_of(model, &block, neighborhood_of(&block, window)?, grid, device, true);
                 if votes.is_empty() {
                     classes = c;
                     votes = vec![0.0; cloud.len() * c];
@@ -183,8 +193,8 @@ pub fn evaluate_segmentation(
         |i| plan_cloud(&entries[i], eval, window),
         |i, planned| {
             let step = || -> Result<()> {
-                let planned = planned?;
-                let predicted = predict_planned(model, &planned, window, grid, device)?;
+                let mut planned = planned?;
+                let predicted = predict_planned(model, &mut planned, window, grid, device)?;
                 matrix.add_all(&planned.cloud.labels, &predicted);
                 each(i, &planned.cloud, &predicted)
             };

@@ -11,9 +11,12 @@ use burn::tensor::{Device, Tensor};
 
 use crate::config::{ConfigCheck, ConfigError};
 use crate::nn::{
-    ContinuousConvConfig, NeighborTensors, ResidualBlock, ResidualBlockConfig, blocks_and_head_flops, concat_global_feature,
-    global_max_pool, linear_rows,
+    ContinuousConvConfig, NeighborTensors, PointTiles, ResidualBlock, ResidualBlockConfig, blocks_and_head_flops, concat_global_feature,
+    global_max_pool, linear_rows, max_over_rows,
 };
+
+/// Output points per tile of [`IndoorPccn::infer`]'s last layer.
+const TAIL_TILE_POINTS: usize = 32_768;
 
 /// `IndoorPccn(layers: 8, hidden: 32, last: 128, kernel_hidden: [32])` in an experiment file:
 /// continuous convolutions with batch norm and ReLU, the last one wider, max pooling over the
@@ -132,6 +135,63 @@ impl IndoorPccn {
         linear_rows(joined, self.head.weight.val(), self.head.bias.as_ref().map(|b| b.val()))
     }
 
+    /// The same logits as [`IndoorPccn::forward`], for inference (no gradients): over one cloud
+    /// larger than a tile, the last (widest) layer, the pool and the head run tile by tile
+    /// ([`PointTiles`]), so neither the last layer's `[n, last]` output nor the `[n, 2 last]`
+    /// input of the head is ever held whole: each tile's output is pooled and multiplied by the
+    /// head's half for the point's own features, and the pooled feature's half is added at the
+    /// end. Batches of several clouds run [`IndoorPccn::forward`].
+    ///
+    /// # Shapes
+    /// As [`IndoorPccn::forward`].
+    pub fn infer(&self, features: Tensor<2>, positions: Tensor<2>, neighbors: &NeighborTensors, offsets: &[usize]) -> Tensor<2> {
+        let n = positions.dims()[0];
+        let Some((last, body)) = self.blocks.split_last() else { return self.forward(features, positions, neighbors, offsets) };
+        if offsets.len() != 2 || n <= TAIL_TILE_POINTS {
+            return self.forward(features, positions, neighbors, offsets);
+        }
+        let h = body.iter().fold(features, |h, block| block.forward(h, positions.clone(), neighbors));
+        let device = h.device();
+        let host_positions = positions.clone().into_data().convert::<f32>().try_into_vec::<f32>().expect("float positions");
+        let tiles = PointTiles::new(&host_positions, neighbors, TAIL_TILE_POINTS);
+        drop(host_positions);
+        let weight = self.head.weight.val();
+        let [joined, classes] = weight.dims();
+        let width = joined / 2;
+        let point_weight = weight.clone().slice([0..width, 0..classes]);
+        let mut logits = vec![0.0f32; n * classes];
+        let mut pooled: Option<Tensor<2>> = None;
+        for t in 0..tiles.len() {
+            let tile = tiles.tile(t, &device);
+            let own = last.skip.then(|| h.clone().select(0, tile.rows.clone()));
+            let support_features = h.clone().select(0, tile.support.clone());
+            let out = last.forward_between(
+                support_features,
+                positions.clone().select(0, tile.support),
+                positions.clone().select(0, tile.rows),
+                &tile.neighbors,
+                own,
+            );
+            let tile_max = max_over_rows(out.clone());
+            pooled = Some(match pooled {
+                Some(pooled) => pooled.max_pair(tile_max),
+                None => tile_max,
+            });
+            let terms = out.matmul(point_weight.clone()).into_data().convert::<f32>().try_into_vec::<f32>().expect("float logits");
+            for (r, &row) in tile.row_indices.iter().enumerate() {
+                logits[row as usize * classes..(row as usize + 1) * classes].copy_from_slice(&terms[r * classes..(r + 1) * classes]);
+            }
+        }
+        let pooled = pooled.expect("a cloud larger than a tile has tiles");
+        let global_weight = weight.slice([width..joined, 0..classes]);
+        let global = linear_rows(pooled, global_weight, self.head.bias.as_ref().map(|b| b.val()));
+        let global = global.into_data().convert::<f32>().try_into_vec::<f32>().expect("float logits");
+        for row in logits.chunks_exact_mut(classes) {
+            row.iter_mut().zip(&global).for_each(|(value, g)| *value += g);
+        }
+        Tensor::from_data(burn::tensor::TensorData::new(logits, [n, classes]), &device)
+    }
+
     /// Floating-point operations of one forward pass over `points` points with `neighbors`
     /// slots each (see [`crate::nn::residual_block_flops`]; `fused` counts what the fused
     /// convolution executes), the head included (the max pool's comparisons are not counted).
@@ -148,6 +208,31 @@ impl IndoorPccn {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inference_in_tiles_gives_the_forward_passs_logits() {
+        use crate::geometry::{CloudBatch, NeighborWindow, search_neighbors};
+        let device = Device::flex();
+        let model = IndoorPccnConfig::new(4, 5).with_layers(3).with_hidden(8).with_last(16).with_kernel_hidden(vec![8]).init(&device);
+        let model = model.fold_batch_norm();
+        let n = TAIL_TILE_POINTS + 3_001;
+        let positions: Vec<f32> =
+            (0..n).flat_map(|i| [(i % 211) as f32 * 0.05, (i / 211 % 173) as f32 * 0.05, (i % 7) as f32 * 0.3]).collect();
+        let features: Vec<f32> = (0..n).flat_map(|i| [(i % 3) as f32, 0.5, (i % 11) as f32 * 0.1, 1.0]).collect();
+        let cloud = CloudBatch::single(positions.clone(), 3);
+        let found = search_neighbors(&cloud, &cloud, NeighborWindow::Knn { k: 8 }).unwrap();
+        let neighbors = NeighborTensors::new(&found, &device);
+        let positions = Tensor::<2>::from_data(burn::tensor::TensorData::new(positions, [n, 3]), &device);
+        let features = Tensor::<2>::from_data(burn::tensor::TensorData::new(features, [n, 4]), &device);
+        let offsets = [0, n];
+        let whole = model.forward(features.clone(), positions.clone(), &neighbors, &offsets);
+        let tiled = model.infer(features, positions, &neighbors, &offsets);
+        let host = |t: Tensor<2>| t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+        let (whole, tiled) = (host(whole), host(tiled));
+        let largest = whole.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let worst = whole.iter().zip(&tiled).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst <= 1e-4 * largest.max(1.0), "tiles differ by {worst} (largest logit {largest})");
+    }
 
     #[test]
     fn the_papers_network_has_the_papers_shape() {

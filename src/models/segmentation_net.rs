@@ -49,6 +49,27 @@ impl SegmentationNet {
         }
     }
 
+    /// [`SegmentationNet::batch`] of one cloud, its neighbourhood moved into the batch
+    /// ([`SegmentationBatch::single`]).
+    pub fn batch_single(
+        &self,
+        cloud: &SegmentationCloud,
+        neighborhood: Neighborhood,
+        classes: usize,
+        grid: Option<&VoxelGrid>,
+        device: &Device,
+    ) -> SegmentationBatch {
+        let batch = SegmentationBatch::single(cloud, neighborhood, classes, device);
+        match self.voxel_input(grid) {
+            Some((grid, stride)) => {
+                let frames = vec![vec![cloud.positions.as_slice()]];
+                let points = vec![cloud.positions.as_slice()];
+                SegmentationBatch { voxels: Some(crate::data::VoxelInput::new(&grid, &frames, &points, stride, device)), ..batch }
+            }
+            None => batch,
+        }
+    }
+
     /// The network for inference with every batch norm folded into the layer before it (a
     /// continuous, 3D or pointwise linear layer): the same outputs as the network with its norms
     /// in evaluation mode, without the norms' work. Not for training: the norms are gone.
@@ -82,6 +103,15 @@ impl SegmentationNet {
             SegmentationNet::Indoor(_) | SegmentationNet::Driving(_) | SegmentationNet::Fcn(_) | SegmentationNet::FcnPccn(_) => {
                 (self.forward(batch), None)
             }
+        }
+    }
+
+    /// The logits of [`SegmentationNet::forward`] for inference, in less memory where the
+    /// network allows it ([`IndoorPccn::infer`]); the same as `forward` for the others.
+    pub fn infer(&self, batch: &SegmentationBatch) -> Tensor<2> {
+        match self {
+            SegmentationNet::Indoor(net) => net.infer(batch.features.clone(), batch.positions.clone(), &batch.neighbors, &batch.offsets),
+            _ => self.forward(batch),
         }
     }
 

@@ -12,6 +12,7 @@ mod long_batch_norm;
 mod max_pool3d;
 mod neighbor_tensors;
 mod point_sampler;
+mod point_tiles;
 mod residual_block;
 mod resnet3d;
 
@@ -26,5 +27,6 @@ pub use long_batch_norm::batch_norm;
 pub use max_pool3d::max_pool3d;
 pub use neighbor_tensors::NeighborTensors;
 pub use point_sampler::PointSampler;
+pub use point_tiles::{PointTile, PointTiles};
 pub use residual_block::{ResidualBlock, ResidualBlockConfig};
 pub use resnet3d::{ResBlock3d, ResNet3d, ResNet3dConfig, fold_batch_norm_conv3d};

@@ -63,7 +63,31 @@ impl ResidualBlock {
     /// - neighbors: `[n, k]` (neighbours of every point among the same points)
     /// - output: `[n, o]`
     pub fn forward(&self, features: Tensor<2>, positions: Tensor<2>, neighbors: &NeighborTensors) -> Tensor<2> {
-        let mut h = self.conv.forward_fused(features.clone(), positions.clone(), positions, neighbors);
+        // Without a skip the input is not kept: the convolution frees it once projected.
+        let skip_features = self.skip.then(|| features.clone());
+        self.forward_between(features, positions.clone(), positions, neighbors, skip_features)
+    }
+
+    /// The block from a set of support points to query points among them (a tile of the
+    /// cloud): the skip path adds the queries' own input features.
+    ///
+    /// # Shapes
+    /// - support_features: `[n, f]`, support: `[n, d]`
+    /// - queries: `[m, d]`, neighbors: `[m, k]` (rows of the support)
+    /// - query_features: `[m, f]`, needed when the block has a skip
+    /// - output: `[m, o]`
+    ///
+    /// # Panics
+    /// When the block has a skip and `query_features` is `None`.
+    pub fn forward_between(
+        &self,
+        support_features: Tensor<2>,
+        support: Tensor<2>,
+        queries: Tensor<2>,
+        neighbors: &NeighborTensors,
+        query_features: Option<Tensor<2>>,
+    ) -> Tensor<2> {
+        let mut h = self.conv.forward_fused(support_features, support, queries, neighbors);
         if let Some(norm) = &self.norm {
             h = crate::nn::batch_norm(norm, h);
         }
@@ -73,6 +97,7 @@ impl ResidualBlock {
         if !self.skip {
             return h;
         }
+        let features = query_features.expect("a block with a skip needs the queries' own features");
         let skip = match &self.projection {
             Some(projection) => projection.forward(features),
             None => features,

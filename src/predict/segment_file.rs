@@ -54,13 +54,13 @@ pub fn plan_file(path: &Path, read: &ReadOptions, recipe: &PointRecipe, spec: &E
 /// `passed(i)` is called after each of the plan's passes.
 pub fn predict_file(
     model: &SegmentationNet,
-    file: &PlannedFile,
+    file: &mut PlannedFile,
     spec: &ExperimentFile,
     grid: Option<&VoxelGrid>,
     device: &Device,
     passed: impl FnMut(usize),
 ) -> Result<Vec<u32>> {
-    let predicted = predict_planned_reporting(model, &file.planned, spec.neighbors, grid, device, passed)?;
+    let predicted = predict_planned_reporting(model, &mut file.planned, spec.neighbors, grid, device, passed)?;
     Ok(match &file.kept {
         None => predicted,
         Some(rows) => {
@@ -120,13 +120,13 @@ pub(super) fn segment_files(
         |i| Ok::<_, PccnError>((Instant::now(), plan_file(&inputs[i].path, &options.read, &recipe, spec)?)),
         |i, planned| {
             let step = || -> Result<FilePrediction> {
-                let (started, file) = planned?;
+                let (started, mut file) = planned?;
                 let name = inputs[i].path.display().to_string();
                 bar.set_message(name.clone());
                 let passes = file.planned.passes();
                 // A large cloud evaluated in blocks: a bar over its blocks.
                 let blocks = if passes > 1 && !options.quiet { block_bar(passes) } else { ProgressBar::hidden() };
-                let classes = predict_file(&model, &file, spec, grid.as_ref(), device, |done| {
+                let classes = predict_file(&model, &mut file, spec, grid.as_ref(), device, |done| {
                     blocks.set_position(done as u64);
                     blocks.set_message(name.clone());
                 })?;

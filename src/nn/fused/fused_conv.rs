@@ -89,6 +89,8 @@ impl ContinuousConv {
         let (first, second) = (&self.kernel.layers[0], &self.kernel.layers[1]);
         let weight = self.weight.as_ref().expect("fuses_on checked the separable form");
 
+        // The projection first: the features are freed here unless the caller keeps them.
+        let projected = rows_matmul(features, weight.weight.val());
         let w0 = first.weight.val();
         let query_terms = rows_matmul(queries, w0.clone());
         let query_terms = match &first.bias {
@@ -96,7 +98,6 @@ impl ContinuousConv {
             None => query_terms,
         };
         let support_terms = rows_matmul(support, w0);
-        let projected = rows_matmul(features, weight.weight.val());
         let b1 = match &second.bias {
             Some(b1) => b1.val(),
             None => Tensor::zeros([o], &device),
