@@ -8,8 +8,9 @@ use serde_json::json;
 
 use super::round2;
 use crate::data::{
-    DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, MODELNET40_CLASSES, ModelNetSynth, S3disSynth, TRACKING_SEQUENCES, TrackingSynth,
-    write_synthetic_kitti, write_synthetic_modelnet, write_synthetic_s3dis, write_synthetic_tracking,
+    AerialSynth, DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, MODELNET40_CLASSES, ModelNetSynth, S3disSynth, TRACKING_SEQUENCES,
+    TrackingSynth, write_synthetic_aerial_las, write_synthetic_kitti, write_synthetic_modelnet, write_synthetic_s3dis,
+    write_synthetic_tracking,
 };
 use crate::error::Result;
 
@@ -24,7 +25,13 @@ pub enum SynthDataset {
     KittiTracking,
     /// ModelNet40: `.off` meshes of the 40 classes.
     Modelnet40,
+    /// Aerial-lidar-like LAS tiles (`tile_000.las`, ...): ground, buildings and trees with
+    /// colour, intensity and ASPRS classes; any size, written in batches.
+    AerialLas,
 }
+
+/// Points per aerial LAS tile when `--points` is not given.
+pub const DEFAULT_AERIAL_POINTS: usize = 10_000_000;
 
 impl SynthDataset {
     /// The name on the command line.
@@ -34,6 +41,7 @@ impl SynthDataset {
             SynthDataset::SemanticKitti => "semantic-kitti",
             SynthDataset::KittiTracking => "kitti-tracking",
             SynthDataset::Modelnet40 => "modelnet40",
+            SynthDataset::AerialLas => "aerial-las",
         }
     }
 
@@ -43,7 +51,7 @@ impl SynthDataset {
         let names: &[&str] = match self {
             SynthDataset::SemanticKitti => &KITTI_SEQUENCES,
             SynthDataset::KittiTracking => &TRACKING_SEQUENCES,
-            SynthDataset::S3dis | SynthDataset::Modelnet40 => &[],
+            SynthDataset::S3dis | SynthDataset::Modelnet40 | SynthDataset::AerialLas => &[],
         };
         names.iter().map(|s| s.to_string()).collect()
     }
@@ -74,7 +82,7 @@ impl SynthBench {
     pub fn total_clouds(&self) -> usize {
         let sequences = self.sequences.as_ref().map_or_else(|| self.dataset.default_sequences().len(), Vec::len);
         match self.dataset {
-            SynthDataset::S3dis | SynthDataset::SemanticKitti => self.clouds,
+            SynthDataset::S3dis | SynthDataset::SemanticKitti | SynthDataset::AerialLas => self.clouds,
             SynthDataset::KittiTracking => self.clouds * sequences,
             SynthDataset::Modelnet40 => self.clouds * 2 * MODELNET40_CLASSES.len(),
         }
@@ -104,6 +112,10 @@ pub fn run_synth_bench(opts: &SynthBench, progress: &(dyn Fn() + Sync)) -> Resul
         SynthDataset::Modelnet40 => {
             let spec = ModelNetSynth { meshes_per_split: opts.clouds, vertices: opts.points, seed: opts.seed };
             write_synthetic_modelnet(&opts.out, &spec, progress)?
+        }
+        SynthDataset::AerialLas => {
+            let spec = AerialSynth { tiles: opts.clouds, points_per_tile: opts.points.unwrap_or(DEFAULT_AERIAL_POINTS), seed: opts.seed };
+            write_synthetic_aerial_las(&opts.out, &spec, progress)?
         }
     };
     let seconds = start.elapsed().as_secs_f64();

@@ -175,23 +175,26 @@ enum Command {
         reorder: bool,
     },
     /// Write a synthetic dataset at full size in the original on-disk layout of S3DIS,
-    /// SemanticKITTI, KITTI tracking or ModelNet40, for testing and timing the readers and the
-    /// experiments without the real data.
+    /// SemanticKITTI, KITTI tracking or ModelNet40, or aerial LAS tiles of any size, for testing
+    /// and timing the readers, the experiments and pccn-predict without the real data.
     Synth {
         /// The layout: S3DIS rooms of annotated text files (OUT/Stanford3dDataset_v1.2_Aligned_Version),
         /// SemanticKITTI scans and labels (OUT/sequences), KITTI tracking sweeps, oxts, tracklets
-        /// and calibration (OUT/training), or ModelNet40 meshes (OUT/ModelNet40).
+        /// and calibration (OUT/training), ModelNet40 meshes (OUT/ModelNet40), or aerial LAS
+        /// tiles (OUT/tile_000.las, ...).
         #[arg(long, value_enum)]
         dataset: SynthDataset,
         /// A new or empty folder (a folder holding anything is refused).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// semantic-kitti: scans in all, spread over the sequences; s3dis: rooms; kitti-tracking:
-        /// frames per sequence; modelnet40: meshes per class in each of train and test.
+        /// frames per sequence; modelnet40: meshes per class in each of train and test;
+        /// aerial-las: tiles.
         #[arg(long)]
         clouds: usize,
         /// Points per cloud [default: about 120,000 per scan or sweep; per room drawn in 0.5-2
-        /// million]; modelnet40: vertices per mesh [default: drawn in 300-10,000].
+        /// million]; modelnet40: vertices per mesh [default: drawn in 300-10,000]; aerial-las:
+        /// points per tile [default: 10,000,000].
         #[arg(long)]
         points: Option<usize>,
         /// Seed of everything generated.

@@ -45,11 +45,11 @@ pub use datasets::semantic_kitti::{
 };
 pub use datasets::shape_folder::ShapeFolderDataset;
 pub use datasets::synthetic::{
-    DEFAULT_MESH_VERTICES, DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, FRAME_SECONDS, GeneratedRoom, KITTI_SEQUENCES, KittiSynth, MAX_RANGE,
-    MODELNET40_CLASSES, MODELNET40_RELEASE, MeshGenerator, ModelNetSynth, PolygonMesh, RoomGenerator, RoomPlan, S3DIS_RELEASE, S3disSynth,
-    SCAN_SEMANTIC_IDS, SCAN_THING_IDS, SENSOR_HEIGHT, ScanGenerator, ScanPattern, SceneThing, SynthSummary, SyntheticRoomsDataset,
-    SyntheticScan, TRACKING_LABEL_RANGE, TRACKING_SEQUENCES, ThingKind, TrackingSynth, generate_rooms, plan_rooms, write_synthetic_kitti,
-    write_synthetic_modelnet, write_synthetic_s3dis, write_synthetic_tracking,
+    AerialSynth, DEFAULT_MESH_VERTICES, DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, FRAME_SECONDS, GeneratedRoom, KITTI_SEQUENCES,
+    KittiSynth, MAX_RANGE, MODELNET40_CLASSES, MODELNET40_RELEASE, MeshGenerator, ModelNetSynth, PolygonMesh, RoomGenerator, RoomPlan,
+    S3DIS_RELEASE, S3disSynth, SCAN_SEMANTIC_IDS, SCAN_THING_IDS, SENSOR_HEIGHT, ScanGenerator, ScanPattern, SceneThing, SynthSummary,
+    SyntheticRoomsDataset, SyntheticScan, TRACKING_LABEL_RANGE, TRACKING_SEQUENCES, ThingKind, TrackingSynth, generate_rooms, plan_rooms,
+    write_synthetic_aerial_las, write_synthetic_kitti, write_synthetic_modelnet, write_synthetic_s3dis, write_synthetic_tracking,
 };
 pub use example_cache::ExampleCache;
 pub use flow_batch::FlowBatch;

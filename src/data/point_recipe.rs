@@ -151,13 +151,30 @@ impl PointRecipe {
     /// naming the point.
     pub fn from_table(&self, table: &PointTable, labels: Option<Vec<u32>>) -> Result<(SegmentationCloud, Option<Vec<usize>>)> {
         let positions = table.positions()?;
+        self.check_fields(table)?;
         let colours = table.colours();
         let intensity = table.column("intensity");
+        let labels = labels.unwrap_or_else(|| vec![0; table.len()]);
+        let points = RawPoints { positions, colours: colours.as_deref(), intensity };
+        let name = table.path.file_stem().map_or_else(|| "cloud".to_string(), |s| s.to_string_lossy().into_owned());
+        let (cloud, kept) = self.cloud(&name, points, labels);
+        if let Some(what) = cloud.first_non_finite() {
+            let rows = if kept.is_some() { " (counting the points inside the crop)" } else { "" };
+            return Err(PccnError::format(&table.path, format!("{what}{rows}; {}", super::finite_values::FINITE_ONLY)));
+        }
+        Ok((cloud, kept))
+    }
+
+    /// Checks that `table` has every field the recipe reads.
+    ///
+    /// # Errors
+    /// Names the file, what the network was trained on, the missing field and the file's fields.
+    pub fn check_fields(&self, table: &PointTable) -> Result<()> {
         for feature in &self.features {
             let present = match feature {
                 PointFeature::Xyz => true,
-                PointFeature::Rgb => colours.is_some(),
-                PointFeature::Intensity => intensity.is_some(),
+                PointFeature::Rgb => table.has("red") && table.has("green") && table.has("blue"),
+                PointFeature::Intensity => table.has("intensity"),
             };
             if !present {
                 return Err(PccnError::format(
@@ -171,15 +188,7 @@ impl PointRecipe {
                 ));
             }
         }
-        let labels = labels.unwrap_or_else(|| vec![0; table.len()]);
-        let points = RawPoints { positions, colours: colours.as_deref(), intensity };
-        let name = table.path.file_stem().map_or_else(|| "cloud".to_string(), |s| s.to_string_lossy().into_owned());
-        let (cloud, kept) = self.cloud(&name, points, labels);
-        if let Some(what) = cloud.first_non_finite() {
-            let rows = if kept.is_some() { " (counting the points inside the crop)" } else { "" };
-            return Err(PccnError::format(&table.path, format!("{what}{rows}; {}", super::finite_values::FINITE_ONLY)));
-        }
-        Ok((cloud, kept))
+        Ok(())
     }
 }
 

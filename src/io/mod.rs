@@ -17,7 +17,9 @@ pub use listing::sorted_entries;
 pub use npy::{NpyArray, NpyData, read_npy, write_npy_f32, write_npy_i64};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use ply::write_ply;
-pub use point_file::{PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes};
+pub use point_file::{
+    ClassPlyWriter, PointChunks, PointFormat, PointTable, ReadOptions, read_point_file, write_class_ply, write_las_classes,
+};
 pub(crate) use text::line_column;
 pub use text::read_text;
 pub use tf_event::{Event, FILE_VERSION};

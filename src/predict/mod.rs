@@ -7,6 +7,9 @@ mod flow_files;
 mod input_files;
 mod report;
 mod segment_file;
+mod tile_grid;
+mod tile_spill;
+mod tiled_file;
 
 use bars::progress_bar;
 use classify_file::classify_files;
@@ -17,6 +20,7 @@ pub use input_files::{InputFile, input_files};
 pub use report::{ClassScore, FilePrediction, PredictOptions, PredictReport};
 use segment_file::segment_files;
 pub use segment_file::{NOT_PREDICTED, PlannedFile, plan_file, predict_file, write_file_predictions};
+pub use tiled_file::{TiledNetwork, predict_in_tiles, write_tiled_predictions};
 
 use crate::config::Task;
 use crate::error::Result;

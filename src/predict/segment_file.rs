@@ -13,12 +13,13 @@ use indicatif::ProgressBar;
 use super::bars::block_bar;
 use super::input_files::InputFile;
 use super::report::{FilePrediction, PredictOptions};
-use crate::data::{PointRecipe, for_each_prefetched};
+use super::tiled_file::{TiledNetwork, predict_in_tiles, write_tiled_predictions};
+use crate::data::{EvalSpec, PointRecipe, for_each_prefetched};
 use crate::error::{PccnError, Result};
 use crate::eval::{PlannedCloud, TrainedRun, plan_read_cloud, predict_planned_reporting};
 use crate::experiment::ExperimentFile;
 use crate::geometry::VoxelGrid;
-use crate::io::{PointFormat, PointTable, ReadOptions, read_point_file, write_atomically, write_class_ply, write_las_classes};
+use crate::io::{PointChunks, PointFormat, PointTable, ReadOptions, read_point_file, write_atomically, write_class_ply, write_las_classes};
 use crate::models::{SegmentationNet, model_grid};
 use crate::viz::{PictureStyle, ViewerCloud, ViewerPage};
 
@@ -96,9 +97,17 @@ pub fn write_file_predictions(dir: &Path, stem: &str, file: &PlannedFile, classe
     Ok(written)
 }
 
+/// A file made ready on the prefetch thread: read whole and planned, or (with `Blocks`) opened
+/// for the passes of a prediction in tiles.
+enum ReadAhead {
+    Whole(Box<PlannedFile>),
+    Tiled(PointChunks),
+}
+
 /// Every input file through the segmentation network of `run`, files read and planned on a
 /// prefetch thread while the one before runs: `(what the network reads, one prediction per
-/// file)`.
+/// file)`. With `sampling.eval: Blocks(points: P)` a file is never read whole: it runs in
+/// tiles of its x-y plane with their surroundings ([`predict_in_tiles`]).
 pub(super) fn segment_files(
     run: &TrainedRun,
     inputs: &[InputFile],
@@ -117,12 +126,44 @@ pub(super) fn segment_files(
     let stopped = for_each_prefetched(
         inputs.len(),
         1,
-        |i| Ok::<_, PccnError>((Instant::now(), plan_file(&inputs[i].path, &options.read, &recipe, spec)?)),
+        |i| {
+            let ahead = match spec.sampling.eval {
+                EvalSpec::Blocks { .. } => ReadAhead::Tiled(PointChunks::open(&inputs[i].path, &options.read)?),
+                _ => ReadAhead::Whole(Box::new(plan_file(&inputs[i].path, &options.read, &recipe, spec)?)),
+            };
+            Ok::<_, PccnError>((Instant::now(), ahead))
+        },
         |i, planned| {
             let step = || -> Result<FilePrediction> {
-                let (started, mut file) = planned?;
+                let (started, ahead) = planned?;
                 let name = inputs[i].path.display().to_string();
                 bar.set_message(name.clone());
+                let mut file = match ahead {
+                    ReadAhead::Whole(file) => *file,
+                    ReadAhead::Tiled(chunks) => {
+                        let EvalSpec::Blocks { points } = spec.sampling.eval else { unreachable!("tiles only for Blocks") };
+                        let network = TiledNetwork { model: &model, recipe: &recipe, window: spec.neighbors, grid: grid.as_ref(), device };
+                        let blocks = if options.quiet { ProgressBar::hidden() } else { block_bar(0) };
+                        std::fs::create_dir_all(&options.output).map_err(|e| PccnError::io(&options.output, e))?;
+                        let classes = predict_in_tiles(&network, &chunks, points, &options.output, |done, tiles| {
+                            blocks.set_length(tiles as u64);
+                            blocks.set_position(done as u64);
+                            blocks.set_message(name.clone());
+                        })?;
+                        blocks.finish_and_clear();
+                        let page = options.html.then_some(class_names.as_slice());
+                        let outputs = write_tiled_predictions(&options.output, &inputs[i].stem, &chunks, &classes, style, page)?;
+                        return Ok(FilePrediction {
+                            input: name,
+                            points: classes.len(),
+                            classes: class_counts(&classes, &class_names),
+                            top: vec![],
+                            mean_flow: None,
+                            outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+                            seconds: started.elapsed().as_secs_f64(),
+                        });
+                    }
+                };
                 let passes = file.planned.passes();
                 // A large cloud evaluated in blocks: a bar over its blocks.
                 let blocks = if passes > 1 && !options.quiet { block_bar(passes) } else { ProgressBar::hidden() };
@@ -163,15 +204,19 @@ pub(super) fn segment_files(
 }
 
 /// Points per class name; [`NOT_PREDICTED`] counts as `not predicted`.
-fn class_counts(classes: &[u32], names: &[String]) -> BTreeMap<String, u64> {
-    let mut counts = BTreeMap::new();
+fn class_counts<C: Copy + Into<u32>>(classes: &[C], names: &[String]) -> BTreeMap<String, u64> {
+    let mut per_class: BTreeMap<u32, u64> = BTreeMap::new();
     for &c in classes {
+        *per_class.entry(c.into()).or_insert(0) += 1;
+    }
+    let mut counts = BTreeMap::new();
+    for (c, n) in per_class {
         let name = if c == NOT_PREDICTED {
             "not predicted".to_string()
         } else {
             names.get(c as usize).cloned().unwrap_or_else(|| format!("class {c}"))
         };
-        *counts.entry(name).or_insert(0) += 1;
+        *counts.entry(name).or_insert(0) += n;
     }
     counts
 }

@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use super::las_points::{batch_points, guarded, las_error, open};
 use crate::error::{PccnError, Result};
-use crate::io::write_atomically;
 
 /// Writes a labelled cloud as binary little-endian PLY: x y z as double when `origin` is
 /// non-zero (x + origin), else float; red green blue uchar, `colours[c]` for a point of class
@@ -17,45 +16,131 @@ use crate::io::write_atomically;
 /// Names the file when `positions` are not 3 per class, a class has no colour or does not
 /// fit an int, or the write fails.
 pub fn write_class_ply(path: &Path, positions: &[f32], origin: [f64; 3], classes: &[u32], colours: &[[u8; 3]]) -> Result<()> {
-    let n = classes.len();
-    if positions.len() / 3 != n || !positions.len().is_multiple_of(3) {
-        return Err(PccnError::format(path, format!("{} coordinates for {n} classes", positions.len())));
-    }
-    if let Some((i, c)) = classes.iter().enumerate().find(|&(_, &c)| c as usize >= colours.len()) {
-        let message = format!("point {i} has class {c} but {} class colours were given", colours.len());
-        return Err(PccnError::format(path, message));
-    }
     let max = classes.iter().copied().max().unwrap_or(0);
-    if max > i32::MAX as u32 {
-        return Err(PccnError::format(path, format!("class {max} does not fit a PLY int")));
+    let mut writer = ClassPlyWriter::create(path, classes.len(), origin, max, colours)?;
+    writer.write(positions, classes)?;
+    writer.finish()
+}
+
+/// A class PLY ([`write_class_ply`]'s layout) written chunk by chunk, for clouds that are not
+/// held whole: the header names the points to come, the file is written beside itself and
+/// renamed by [`ClassPlyWriter::finish`] once all of them are in (removed if it is dropped
+/// before).
+pub struct ClassPlyWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+    points: usize,
+    written: usize,
+    origin: [f64; 3],
+    wide: bool,
+    colours: Vec<[u8; 3]>,
+}
+
+impl ClassPlyWriter {
+    /// Starts `path` for `points` points of classes up to `max_class`.
+    ///
+    /// # Errors
+    /// Names the file when `max_class` does not fit a PLY int or the file cannot be created.
+    pub fn create(path: &Path, points: usize, origin: [f64; 3], max_class: u32, colours: &[[u8; 3]]) -> Result<ClassPlyWriter> {
+        if max_class > i32::MAX as u32 {
+            return Err(PccnError::format(path, format!("class {max_class} does not fit a PLY int")));
+        }
+        let wide = max_class >= 256;
+        let coordinate = if origin != [0.0; 3] { "double" } else { "float" };
+        let class_type = if wide { "int" } else { "uchar" };
+        let header = format!(
+            "ply\nformat binary_little_endian 1.0\ncomment written by pccn\nelement vertex {points}\n\
+             property {coordinate} x\nproperty {coordinate} y\nproperty {coordinate} z\n\
+             property uchar red\nproperty uchar green\nproperty uchar blue\nproperty {class_type} class\nend_header\n"
+        );
+        let tmp = temporary_beside(path)?;
+        let file = File::create(&tmp).map_err(|e| PccnError::io(path, e))?;
+        let mut writer = ClassPlyWriter {
+            path: path.to_path_buf(),
+            tmp,
+            out: Some(BufWriter::with_capacity(1 << 20, file)),
+            points,
+            written: 0,
+            origin,
+            wide,
+            colours: colours.to_vec(),
+        };
+        writer.put(header.as_bytes())?;
+        Ok(writer)
     }
-    let wide = max >= 256;
-    let double = origin != [0.0; 3];
-    let (coordinate, class_type) = (if double { "double" } else { "float" }, if wide { "int" } else { "uchar" });
-    let header = format!(
-        "ply\nformat binary_little_endian 1.0\ncomment written by pccn\nelement vertex {n}\n\
-         property {coordinate} x\nproperty {coordinate} y\nproperty {coordinate} z\n\
-         property uchar red\nproperty uchar green\nproperty uchar blue\nproperty {class_type} class\nend_header\n"
-    );
-    let record = if double { 24 } else { 12 } + 3 + if wide { 4 } else { 1 };
-    let mut bytes = Vec::with_capacity(header.len() + n * record);
-    bytes.extend(header.as_bytes());
-    for (p, &class) in positions.chunks_exact(3).zip(classes) {
-        for (&v, o) in p.iter().zip(origin) {
-            if double {
-                bytes.extend((f64::from(v) + o).to_le_bytes());
+
+    fn put(&mut self, bytes: &[u8]) -> Result<()> {
+        use std::io::Write;
+        let out = self.out.as_mut().expect("open until finished");
+        out.write_all(bytes).map_err(|e| PccnError::io(&self.path, e))
+    }
+
+    /// Appends points: `[m, 3]` positions and their `m` classes.
+    ///
+    /// # Errors
+    /// Names the file when `positions` are not 3 per class, a class has no colour or is wider
+    /// than `create` was told, more points come than it was told, or the write fails.
+    pub fn write<C: Copy + Into<u32>>(&mut self, positions: &[f32], classes: &[C]) -> Result<()> {
+        let m = classes.len();
+        if positions.len() != 3 * m {
+            return Err(PccnError::format(&self.path, format!("{} coordinates for {m} classes", positions.len())));
+        }
+        if self.written + m > self.points {
+            return Err(PccnError::format(&self.path, format!("more than the {} points its header names", self.points)));
+        }
+        let double = self.origin != [0.0; 3];
+        let record = if double { 24 } else { 12 } + 3 + if self.wide { 4 } else { 1 };
+        let mut bytes = Vec::with_capacity(m * record);
+        for (i, (p, &class)) in positions.chunks_exact(3).zip(classes).enumerate() {
+            let class: u32 = class.into();
+            let Some(colour) = self.colours.get(class as usize) else {
+                let message = format!("point {} has class {class} but {} class colours were given", self.written + i, self.colours.len());
+                return Err(PccnError::format(&self.path, message));
+            };
+            if !self.wide && class >= 256 {
+                return Err(PccnError::format(&self.path, format!("point {}'s class {class} is wider than a uchar", self.written + i)));
+            }
+            for (&v, o) in p.iter().zip(self.origin) {
+                if double {
+                    bytes.extend((f64::from(v) + o).to_le_bytes());
+                } else {
+                    bytes.extend(v.to_le_bytes());
+                }
+            }
+            bytes.extend(colour);
+            if self.wide {
+                bytes.extend((class as i32).to_le_bytes());
             } else {
-                bytes.extend(v.to_le_bytes());
+                bytes.push(class as u8);
             }
         }
-        bytes.extend(colours[class as usize]);
-        if wide {
-            bytes.extend((class as i32).to_le_bytes());
-        } else {
-            bytes.push(class as u8);
+        self.put(&bytes)?;
+        self.written += m;
+        Ok(())
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    ///
+    /// # Errors
+    /// Names the file when fewer points were written than its header names, or a write fails.
+    pub fn finish(mut self) -> Result<()> {
+        if self.written != self.points {
+            return Err(PccnError::format(&self.path, format!("{} points written, its header names {}", self.written, self.points)));
+        }
+        let out = self.out.take().expect("open until finished");
+        let file = out.into_inner().map_err(|e| PccnError::io(&self.path, e.into_error()))?;
+        file.sync_all().map_err(|e| PccnError::io(&self.path, e))?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| PccnError::io(&self.path, e))
+    }
+}
+
+impl Drop for ClassPlyWriter {
+    fn drop(&mut self) {
+        if self.out.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
         }
     }
-    write_atomically(path, &bytes)
 }
 
 /// Copies the LAS/LAZ file `source` to `dest` (LAZ when `dest` ends in `.laz`, else LAS) with
@@ -65,7 +150,7 @@ pub fn write_class_ply(path: &Path, positions: &[f32], origin: [f64; 3], classes
 /// Names the files when the counts differ, a class does not fit the point format's
 /// classification (8 bits in LAS 1.4 formats 6 and up, else 5 bits: 0..=31), or a read or
 /// write fails. `dest` is written beside itself and renamed, so it is never left half-written.
-pub fn write_las_classes(source: &Path, dest: &Path, classes: &[u32]) -> Result<()> {
+pub fn write_las_classes<C: Copy + Into<u32>>(source: &Path, dest: &Path, classes: &[C]) -> Result<()> {
     let (mut reader, mut batch) = guarded(source, || open(source))?;
     let header = reader.header().clone();
     let format = *header.point_format();
@@ -75,7 +160,7 @@ pub fn write_las_classes(source: &Path, dest: &Path, classes: &[u32]) -> Result<
         return Err(PccnError::format(dest, message));
     }
     let (limit, bits) = if format.is_extended { (255, 8) } else { (31, 5) };
-    if let Some((i, c)) = classes.iter().enumerate().find(|&(_, &c)| c > limit) {
+    if let Some((i, c)) = classes.iter().map(|&c| c.into()).enumerate().find(|&(_, c)| c > limit) {
         let message = format!(
             "point {i}'s class {c} does not fit the {bits}-bit classification (0..={limit}) of {}'s point format",
             source.display()
@@ -103,6 +188,7 @@ pub fn write_las_classes(source: &Path, dest: &Path, classes: &[u32]) -> Result<
             let record_len = batch.record_len();
             let class_byte = if format.is_extended { 16 } else { 15 };
             for (record, &class) in batch.resize_for(read).chunks_exact_mut(record_len).zip(batch_classes) {
+                let class: u32 = class.into();
                 if let Some(byte) = record.get_mut(class_byte) {
                     // Legacy formats keep the synthetic, key-point and withheld bits above the class.
                     *byte = if format.is_extended { class as u8 } else { (*byte & 0b1110_0000) | class as u8 };
@@ -205,7 +291,7 @@ mod tests {
 
         // LAZ back to LAS.
         let dest = temp("from_laz.las");
-        write_las_classes(&temp("reclassified.laz"), &dest, &vec![1; classes.len()]).unwrap();
+        write_las_classes(&temp("reclassified.laz"), &dest, &vec![1u32; classes.len()]).unwrap();
         assert!(read(&dest).labels("classification").unwrap().iter().all(|&c| c == 1));
     }
 
@@ -213,9 +299,9 @@ mod tests {
     fn las_classes_must_match_and_fit() {
         let Some(source) = shared_sample("las/simple.las") else { return };
         let dest = temp("refused.las");
-        let err = write_las_classes(&source, &dest, &[1, 2]).unwrap_err().to_string();
+        let err = write_las_classes(&source, &dest, &[1u32, 2]).unwrap_err().to_string();
         assert!(err.contains("refused.las") && err.contains("1065 points but 2 classes"), "{err}");
-        let mut classes = vec![0; 1065];
+        let mut classes = vec![0u32; 1065];
         classes[7] = 32;
         let err = write_las_classes(&source, &dest, &classes).unwrap_err().to_string();
         assert!(err.contains("point 7's class 32") && err.contains("5-bit"), "{err}");
@@ -224,9 +310,9 @@ mod tests {
         let Some(source) = shared_sample("las/simple1_4.las") else { return };
         let n = read(&source).len();
         let dest = temp("wide_classes.las");
-        write_las_classes(&source, &dest, &vec![200; n]).unwrap();
+        write_las_classes(&source, &dest, &vec![200u32; n]).unwrap();
         assert!(read(&dest).labels("classification").unwrap().iter().all(|&c| c == 200));
-        let err = write_las_classes(&source, &dest, &vec![256; n]).unwrap_err().to_string();
+        let err = write_las_classes(&source, &dest, &vec![256u32; n]).unwrap_err().to_string();
         assert!(err.contains("8-bit"), "{err}");
     }
 }

@@ -120,11 +120,124 @@ const NEAR: f64 = 65536.0;
 /// the offset at zero under georeferenced coordinates). Differences of scaled integers, so
 /// nothing cancels.
 fn relative_to_origin(raw: &[i32], transform: las::Transform) -> (Vec<f32>, f64) {
-    let (min, max) = raw.iter().fold((i32::MAX, i32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    let far = raw.iter().any(|&v| (f64::from(v) * transform.scale).abs() > NEAR);
-    let centre = if far { (i64::from(min) + i64::from(max)) / 2 } else { 0 };
+    let mut extent = RawExtent::default();
+    extent.add(raw.iter().copied(), transform);
+    let centre = extent.centre();
     let values = raw.iter().map(|&v| ((i64::from(v) - centre) as f64 * transform.scale) as f32).collect();
     (values, transform.offset + centre as f64 * transform.scale)
+}
+
+/// The range of one axis's raw integers, and whether any lies far from the offset.
+#[derive(Clone, Copy, Debug)]
+struct RawExtent {
+    min: i32,
+    max: i32,
+    far: bool,
+}
+
+impl Default for RawExtent {
+    fn default() -> Self {
+        RawExtent { min: i32::MAX, max: i32::MIN, far: false }
+    }
+}
+
+impl RawExtent {
+    fn add(&mut self, raw: impl IntoIterator<Item = i32>, transform: las::Transform) {
+        for v in raw {
+            self.min = self.min.min(v);
+            self.max = self.max.max(v);
+            self.far |= (f64::from(v) * transform.scale).abs() > NEAR;
+        }
+    }
+
+    /// The raw value the axis is measured from: 0, or the middle when any value is far.
+    fn centre(&self) -> i64 {
+        if self.far { (i64::from(self.min) + i64::from(self.max)) / 2 } else { 0 }
+    }
+}
+
+/// What a whole LAS/LAZ file decides for every chunk of it: found by a first pass over its
+/// points (the same origin and colour scaling as [`read_las`] gives the file read whole).
+#[derive(Clone, Debug)]
+pub(super) struct LasScan {
+    /// Points in the file.
+    pub points: usize,
+    /// Raw values each axis is measured from.
+    centre: [i64; 3],
+    /// What `centre` is in file coordinates.
+    pub origin: [f64; 3],
+    /// What colours are divided by (255 or 65535), `None` without colour.
+    colour_divisor: Option<f32>,
+}
+
+/// The first pass of a chunked read: the points counted, each axis's extent, the colours' range.
+pub(super) fn scan_las(path: &Path) -> Result<LasScan> {
+    guarded(path, || {
+        let (mut reader, mut batch) = open(path)?;
+        let transforms = *reader.header().transforms();
+        let axes = [transforms.x, transforms.y, transforms.z];
+        let has_colour = reader.header().point_format().has_color;
+        let mut extents = [RawExtent::default(); 3];
+        let (mut points, mut colour_max) = (0usize, 0u16);
+        loop {
+            let read = reader.fill_points(batch_points(&batch), &mut batch).map_err(|e| las_error(path, e))?;
+            if read == 0 {
+                break;
+            }
+            points += read as usize;
+            extents[0].add(batch.x_raw(), axes[0]);
+            extents[1].add(batch.y_raw(), axes[1]);
+            extents[2].add(batch.z_raw(), axes[2]);
+            if let Some(colours) = batch.rgb() {
+                colour_max = colours.fold(colour_max, |m, (r, g, b)| m.max(r).max(g).max(b));
+            }
+        }
+        let centre = extents.map(|e| e.centre());
+        let origin = [0, 1, 2].map(|a| axes[a].offset + centre[a] as f64 * axes[a].scale);
+        let colour_divisor = has_colour.then_some(if colour_max <= 255 { 255.0 } else { 65535.0 });
+        Ok(LasScan { points, centre, origin, colour_divisor })
+    })
+}
+
+/// The second pass: the file's points in batches, each as a table with [`read_las`]'s columns
+/// and `scan`'s origin; `visit(first_row, table)`.
+pub(super) fn read_las_chunks(path: &Path, scan: &LasScan, visit: &mut dyn FnMut(usize, PointTable) -> Result<()>) -> Result<()> {
+    guarded(path, || {
+        let (mut reader, mut batch) = open(path)?;
+        let transforms = *reader.header().transforms();
+        let axes = [transforms.x, transforms.y, transforms.z];
+        let mut first_row = 0usize;
+        loop {
+            let read = reader.fill_points(batch_points(&batch), &mut batch).map_err(|e| las_error(path, e))? as usize;
+            if read == 0 {
+                return Ok(());
+            }
+            let relative = |raw: Vec<i32>, a: usize| -> Vec<f32> {
+                raw.into_iter().map(|v| ((i64::from(v) - scan.centre[a]) as f64 * axes[a].scale) as f32).collect()
+            };
+            let mut columns = vec![
+                ("x".to_string(), relative(batch.x_raw().collect(), 0)),
+                ("y".to_string(), relative(batch.y_raw().collect(), 1)),
+                ("z".to_string(), relative(batch.z_raw().collect(), 2)),
+                ("intensity".to_string(), batch.intensity().map(|v| f32::from(v) / 65535.0).collect()),
+                ("return_number".to_string(), batch.return_number().map(f32::from).collect()),
+                ("number_of_returns".to_string(), batch.number_of_returns().map(f32::from).collect()),
+                ("classification".to_string(), batch.classification().map(f32::from).collect()),
+            ];
+            if let (Some(divisor), Some(colours)) = (scan.colour_divisor, batch.rgb()) {
+                let mut rgb: [Vec<f32>; 3] = Default::default();
+                for (r, g, b) in colours {
+                    rgb[0].push(f32::from(r) / divisor);
+                    rgb[1].push(f32::from(g) / divisor);
+                    rgb[2].push(f32::from(b) / divisor);
+                }
+                columns.extend(["red", "green", "blue"].into_iter().map(String::from).zip(rgb));
+            }
+            let table = PointTable::from_columns(path.to_path_buf(), PointFormat::Las, scan.origin, columns)?;
+            visit(first_row, table)?;
+            first_row += read;
+        }
+    })
 }
 
 #[cfg(test)]
@@ -166,6 +279,27 @@ mod tests {
         assert!(colours.iter().any(|&c| c > 0.5), "colours are not all dark");
         let classes = a.labels("classification").unwrap();
         assert!(classes.iter().any(|&c| c != classes[0]), "more than one class");
+    }
+
+    #[test]
+    fn chunks_give_the_whole_tables_rows() {
+        for name in ["las/simple.las", "las/simple.laz"] {
+            let Some(path) = shared_sample(name) else { return };
+            let whole = read(&path).unwrap();
+            let scan = scan_las(&path).unwrap();
+            assert_eq!((scan.points, scan.origin), (whole.len(), whole.origin));
+            let mut rows = 0;
+            read_las_chunks(&path, &scan, &mut |first, chunk| {
+                assert_eq!(first, rows);
+                for name in whole.names() {
+                    assert_eq!(chunk.column(name).unwrap(), &whole.column(name).unwrap()[first..first + chunk.len()], "{name}");
+                }
+                rows += chunk.len();
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!(rows, whole.len());
+        }
     }
 
     #[test]

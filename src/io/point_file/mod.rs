@@ -12,6 +12,7 @@ mod las_points;
 mod npy_points;
 mod ply_header;
 mod ply_reader;
+mod point_chunks;
 #[cfg(test)]
 mod test_support;
 mod text_points;
@@ -20,7 +21,8 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{PccnError, Result};
 
-pub use class_output::{write_class_ply, write_las_classes};
+pub use class_output::{ClassPlyWriter, write_class_ply, write_las_classes};
+pub use point_chunks::PointChunks;
 
 /// The point-file formats pccn reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -151,6 +153,12 @@ impl PointTable {
                 }
             })
             .collect()
+    }
+
+    /// The table of rows `range` only.
+    pub fn rows(&self, range: std::ops::Range<usize>) -> PointTable {
+        let columns = self.columns.iter().map(|(name, values)| (name.clone(), values[range.clone()].to_vec())).collect();
+        PointTable { path: self.path.clone(), format: self.format, origin: self.origin, columns }
     }
 
     fn required(&self, name: &str) -> Result<&[f32]> {

@@ -3,6 +3,7 @@
 //! synth` writes in the real datasets' on-disk layouts, so that every reader can be tested and
 //! timed at full size without a download.
 
+mod aerial_las;
 mod disk_layouts;
 mod layout_output;
 mod meshes;
@@ -12,6 +13,7 @@ mod rooms_dataset;
 mod street_scan;
 mod tracking_layout;
 
+pub use aerial_las::{AerialSynth, write_synthetic_aerial_las};
 pub use disk_layouts::{
     DEFAULT_ROOM_POINTS, DEFAULT_SCAN_POINTS, KITTI_SEQUENCES, KittiSynth, RoomPlan, S3DIS_RELEASE, S3disSynth, plan_rooms,
     write_synthetic_kitti, write_synthetic_s3dis,
