@@ -55,8 +55,9 @@ struct Cli {
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
     /// Change the checkpoint's experiment, PATH=VALUE with the value in RON; above all how a
-    /// large cloud is run: --set sampling.eval=Blocks(points:65536) (overlapping blocks of
-    /// that many points, votes averaged) instead of the whole cloud at once.
+    /// large cloud is run: --set sampling.eval=Blocks(points:65536) (tiles of the x-y plane,
+    /// each run with its surroundings up to that many points; the file is never held whole)
+    /// instead of the whole cloud at once.
     #[arg(long = "set", value_name = "PATH=VALUE")]
     set: Vec<FieldSetting>,
     /// Classes listed per shape by a classifier.

@@ -108,6 +108,8 @@ pub enum EvalSpec {
     /// run on its own; a point's class is the argmax of its summed class probabilities over the
     /// blocks that hold it. For clouds too large for the device, and for networks trained on
     /// `Nearest` examples whose global feature should see what it saw in training.
+    /// `pccn-predict` runs a file in tiles instead (`predict::predict_in_tiles`): each point
+    /// takes its class from the block around its own tile, and the file is never held whole.
     Blocks {
         /// Points per block.
         points: usize,

@@ -8,6 +8,9 @@ use serde::Serialize;
 use crate::experiment::Overrides;
 use crate::io::ReadOptions;
 
+/// The class written for points the network did not see (outside the training crop).
+pub const NOT_PREDICTED: u32 = 255;
+
 /// What to predict and where to write it.
 #[derive(Clone, Debug)]
 pub struct PredictOptions {

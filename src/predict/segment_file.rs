@@ -23,8 +23,7 @@ use crate::io::{PointChunks, PointFormat, PointTable, ReadOptions, read_point_fi
 use crate::models::{SegmentationNet, model_grid};
 use crate::viz::{PictureStyle, ViewerCloud, ViewerPage};
 
-/// The class written for points the network did not see (outside the training crop).
-pub const NOT_PREDICTED: u32 = 255;
+pub use super::report::NOT_PREDICTED;
 
 /// A file read and planned (on a prefetch thread).
 pub struct PlannedFile {
@@ -153,15 +152,7 @@ pub(super) fn segment_files(
                         blocks.finish_and_clear();
                         let page = options.html.then_some(class_names.as_slice());
                         let outputs = write_tiled_predictions(&options.output, &inputs[i].stem, &chunks, &classes, style, page)?;
-                        return Ok(FilePrediction {
-                            input: name,
-                            points: classes.len(),
-                            classes: class_counts(&classes, &class_names),
-                            top: vec![],
-                            mean_flow: None,
-                            outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
-                            seconds: started.elapsed().as_secs_f64(),
-                        });
+                        return Ok(file_prediction(name, &classes, &class_names, &outputs, started));
                     }
                 };
                 let passes = file.planned.passes();
@@ -176,15 +167,7 @@ pub(super) fn segment_files(
                 if options.html {
                     outputs.push(write_file_page(&options.output, &inputs[i].stem, &file.table, &classes, &class_names, style)?);
                 }
-                Ok(FilePrediction {
-                    input: inputs[i].path.display().to_string(),
-                    points: classes.len(),
-                    classes: class_counts(&classes, &class_names),
-                    top: vec![],
-                    mean_flow: None,
-                    outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
-                    seconds: started.elapsed().as_secs_f64(),
-                })
+                Ok(file_prediction(name, &classes, &class_names, &outputs, started))
             };
             bar.inc(1);
             match step() {
@@ -201,6 +184,25 @@ pub(super) fn segment_files(
         return Err(e);
     }
     Ok((recipe.describe(), files))
+}
+
+/// The report of one segmented file.
+fn file_prediction<C: Copy + Into<u32>>(
+    input: String,
+    classes: &[C],
+    names: &[String],
+    outputs: &[PathBuf],
+    started: Instant,
+) -> FilePrediction {
+    FilePrediction {
+        input,
+        points: classes.len(),
+        classes: class_counts(classes, names),
+        top: vec![],
+        mean_flow: None,
+        outputs: outputs.iter().map(|p| p.display().to_string()).collect(),
+        seconds: started.elapsed().as_secs_f64(),
+    }
 }
 
 /// Points per class name; [`NOT_PREDICTED`] counts as `not predicted`.

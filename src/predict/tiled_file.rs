@@ -11,7 +11,7 @@ use std::path::Path;
 
 use burn::tensor::Device;
 
-use super::segment_file::NOT_PREDICTED;
+use super::report::NOT_PREDICTED;
 use super::tile_grid::{CellRect, TileGrid};
 use super::tile_spill::TileSpill;
 use crate::data::{EvalSpec, PointFeature, PointRecipe, SegmentationCloud, XyzOrigin};
