@@ -257,7 +257,7 @@ pub fn write_tiled_predictions(
     let ply = dir.join(format!("{stem}.pred.ply"));
     let max_class = classes.iter().copied().max().map_or(0, u32::from);
     let mut writer = ClassPlyWriter::create(&ply, classes.len(), chunks.origin(), max_class, &palette)?;
-    let las = chunks.streams() || crate::io::PointFormat::from_path(chunks.path()) == Some(PointFormat::Las);
+    let las = chunks.format() == PointFormat::Las;
     let mut las_classes: Vec<u8> = Vec::with_capacity(if las { classes.len() } else { 0 });
     let every = classes.len().div_ceil(PAGE_POINTS).max(1);
     let (mut shown, mut shown_classes) = (Vec::new(), Vec::new());

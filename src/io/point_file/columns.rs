@@ -43,14 +43,20 @@ impl RawColumn {
     /// Appends a value read as f64; x, y and z far from zero are kept relative to the whole
     /// part of their column's first value, so that f32 loses nothing that matters.
     pub(super) fn push(&mut self, value: f64) {
-        if self.values.is_empty()
-            && matches!(self.name.trim().to_lowercase().as_str(), "x" | "y" | "z")
-            && value.abs() > NEAR
-            && value.is_finite()
-        {
-            self.shift = value.round();
+        if self.values.is_empty() {
+            self.shift = coordinate_shift(&self.name, value);
         }
         self.values.push((value - self.shift) as f32);
+    }
+}
+
+/// What a column named `name` whose first value is `first` is kept relative to: the whole part
+/// of `first` for an x, y or z far from zero, else 0 (see [`RawColumn::push`]).
+pub(super) fn coordinate_shift(name: &str, first: f64) -> f64 {
+    if matches!(name.trim().to_lowercase().as_str(), "x" | "y" | "z") && first.abs() > NEAR && first.is_finite() {
+        first.round()
+    } else {
+        0.0
     }
 }
 
@@ -81,6 +87,35 @@ fn canonical(name: &str) -> (String, Role) {
 /// Renames and scales `raw` into a table. A column whose canonical name is already taken keeps
 /// its lower-cased file name.
 pub(super) fn into_table(path: &Path, format: PointFormat, origin: [f64; 3], raw: Vec<RawColumn>) -> Result<PointTable> {
+    into_table_with(path, format, origin, raw, None)
+}
+
+/// The largest value of the colour columns of `raw` that come in no fixed range (floats, text):
+/// what decides their scaling ([`colour_divisor`]).
+pub(super) fn free_colour_max(raw: &[RawColumn]) -> f32 {
+    let mut taken: Vec<String> = Vec::new();
+    let mut max = 0.0f32;
+    for column in raw {
+        let (name, role) = canonical(&column.name);
+        // A second column of the same canonical name is not a colour (as `into_table` names it).
+        let colour = role == Role::Colour && !taken.contains(&name);
+        taken.push(name);
+        if colour && column.range == Range::Free {
+            max = column.values.iter().copied().fold(max, f32::max);
+        }
+    }
+    max
+}
+
+/// [`into_table`], with the divisor of free-range colour columns given (`Some`: a chunk of a
+/// file scaled as the whole file is) or judged from these values (`None`).
+pub(super) fn into_table_with(
+    path: &Path,
+    format: PointFormat,
+    origin: [f64; 3],
+    raw: Vec<RawColumn>,
+    free_colour_divisor: Option<f32>,
+) -> Result<PointTable> {
     // Positions read relative to a shifted origin (see RawColumn::push) carry it to the table.
     let mut origin = origin;
     for column in &raw {
@@ -100,12 +135,14 @@ pub(super) fn into_table(path: &Path, format: PointFormat, origin: [f64; 3], raw
         }
         named.push((name, role, column));
     }
-    let free_colour_max = named
-        .iter()
-        .filter(|(_, role, c)| *role == Role::Colour && c.range == Range::Free)
-        .flat_map(|(_, _, c)| c.values.iter().copied())
-        .fold(0.0f32, f32::max);
-    let free_colour_divisor = colour_divisor(free_colour_max);
+    let free_colour_divisor = free_colour_divisor.unwrap_or_else(|| {
+        let max = named
+            .iter()
+            .filter(|(_, role, c)| *role == Role::Colour && c.range == Range::Free)
+            .flat_map(|(_, _, c)| c.values.iter().copied())
+            .fold(0.0f32, f32::max);
+        colour_divisor(max)
+    });
     let columns = named
         .into_iter()
         .map(|(name, role, column)| {

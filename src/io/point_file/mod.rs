@@ -10,6 +10,7 @@ mod columns;
 mod las_check;
 mod las_points;
 mod npy_points;
+mod ply_chunks;
 mod ply_header;
 mod ply_reader;
 mod point_chunks;

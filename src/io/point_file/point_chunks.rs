@@ -1,11 +1,13 @@
-//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ are decoded
-//! batch by batch after a first pass that finds what the whole file decides (the points' origin
-//! and the colours' range), so each chunk holds the same values as the file read whole. The
-//! other formats are read whole once and handed out in chunks.
+//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ, and binary
+//! PLY with fixed-size vertex records, are decoded chunk by chunk after a first pass that finds
+//! what the whole file decides (the points' origin and the colours' range), so each chunk holds
+//! the same values as the file read whole. The other files (ascii PLY, text, `.npy`) are read
+//! whole once and handed out in chunks.
 
 use std::path::{Path, PathBuf};
 
 use super::las_points::{LasScan, read_las_chunks, scan_las};
+use super::ply_chunks::{PlyScan, read_ply_chunks, scan_ply};
 use super::{PointFormat, PointTable, ReadOptions, read_point_file};
 use crate::error::{PccnError, Result};
 
@@ -21,6 +23,8 @@ pub struct PointChunks {
 enum ChunkSource {
     /// LAS/LAZ: decoded again on every pass.
     Las(LasScan),
+    /// Binary PLY of fixed-size vertex records: read again on every pass.
+    Ply(PlyScan),
     /// Any other format, held whole.
     Whole(PointTable),
 }
@@ -34,6 +38,10 @@ impl PointChunks {
         let format = options.format.or_else(|| PointFormat::from_path(path));
         let source = match format {
             Some(PointFormat::Las) => ChunkSource::Las(scan_las(path)?),
+            Some(PointFormat::Ply) => match scan_ply(path)? {
+                Some(scan) => ChunkSource::Ply(scan),
+                None => ChunkSource::Whole(read_point_file(path, options)?),
+            },
             _ => ChunkSource::Whole(read_point_file(path, options)?),
         };
         Ok(PointChunks { path: path.to_path_buf(), source })
@@ -48,6 +56,7 @@ impl PointChunks {
     pub fn len(&self) -> usize {
         match &self.source {
             ChunkSource::Las(scan) => scan.points,
+            ChunkSource::Ply(scan) => scan.points,
             ChunkSource::Whole(table) => table.len(),
         }
     }
@@ -57,15 +66,25 @@ impl PointChunks {
         self.len() == 0
     }
 
+    /// The format the file is read as.
+    pub fn format(&self) -> PointFormat {
+        match &self.source {
+            ChunkSource::Las(_) => PointFormat::Las,
+            ChunkSource::Ply(_) => PointFormat::Ply,
+            ChunkSource::Whole(table) => table.format,
+        }
+    }
+
     /// True when the file is decoded chunk by chunk (never held whole).
     pub fn streams(&self) -> bool {
-        matches!(self.source, ChunkSource::Las(_))
+        !matches!(self.source, ChunkSource::Whole(_))
     }
 
     /// Added to every chunk's x, y, z to get the file's coordinates ([`PointTable::origin`]).
     pub fn origin(&self) -> [f64; 3] {
         match &self.source {
             ChunkSource::Las(scan) => scan.origin,
+            ChunkSource::Ply(scan) => scan.origin(),
             ChunkSource::Whole(table) => table.origin,
         }
     }
@@ -92,6 +111,7 @@ impl PointChunks {
                 }
                 Ok(())
             }
+            ChunkSource::Ply(scan) => read_ply_chunks(&self.path, scan, &mut visit),
             ChunkSource::Whole(table) => {
                 for first in (0..table.len()).step_by(WHOLE_CHUNK_ROWS) {
                     visit(first, table.rows(first..(first + WHOLE_CHUNK_ROWS).min(table.len())))?;
@@ -107,12 +127,100 @@ mod tests {
     use super::super::test_support::write_temp;
     use super::*;
 
+    /// A binary PLY of `n` vertices (double x y z far from zero, float colours in 0..=255, a
+    /// uchar label) and a face element after them.
+    fn binary_ply(n: usize, big_endian: bool) -> Vec<u8> {
+        let format = if big_endian { "binary_big_endian" } else { "binary_little_endian" };
+        let mut bytes = format!(
+            "ply\nformat {format} 1.0\nelement vertex {n}\nproperty double x\nproperty double y\nproperty double z\n\
+             property float red\nproperty float green\nproperty float blue\nproperty uchar label\n\
+             element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        )
+        .into_bytes();
+        let put64 = |bytes: &mut Vec<u8>, v: f64| bytes.extend(if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+        let put32 = |bytes: &mut Vec<u8>, v: f32| bytes.extend(if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+        for i in 0..n {
+            put64(&mut bytes, 637_000.5 + i as f64 * 0.01);
+            put64(&mut bytes, 4_850_000.25 - i as f64 * 0.02);
+            put64(&mut bytes, 200.0 + (i % 13) as f64);
+            for c in 0..3 {
+                put32(&mut bytes, ((i * 7 + c * 50) % 256) as f32);
+            }
+            bytes.push((i % 5) as u8);
+        }
+        bytes.extend([3u8]);
+        for v in [0i32, 1, 2] {
+            bytes.extend(if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+        }
+        bytes
+    }
+
+    #[test]
+    fn a_binary_ply_comes_in_chunks_with_the_whole_reads_values() {
+        for big_endian in [false, true] {
+            let path = write_temp(if big_endian { "chunks_be.ply" } else { "chunks_le.ply" }, &binary_ply(70_000, big_endian));
+            let whole = read_point_file(&path, &ReadOptions::default()).unwrap();
+            let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
+            assert!(chunks.streams());
+            assert_eq!((chunks.len(), chunks.origin()), (whole.len(), whole.origin));
+            let mut rows = 0;
+            chunks
+                .for_each_chunk(|first, chunk| {
+                    assert_eq!((first, chunk.names()), (rows, whole.names()));
+                    for name in whole.names() {
+                        assert_eq!(chunk.column(name).unwrap(), &whole.column(name).unwrap()[first..first + chunk.len()], "{name}");
+                    }
+                    rows += chunk.len();
+                    Ok(())
+                })
+                .unwrap();
+            assert_eq!(rows, 70_000);
+            assert!(whole.colours().unwrap().iter().all(|c| (0.0..=1.0).contains(c)), "float colours scaled as one file");
+        }
+    }
+
+    #[test]
+    fn damaged_binary_plys_are_errors_not_panics() {
+        let bytes = binary_ply(40, false);
+        let path = write_temp("chunks_damaged.ply", &bytes);
+        let mut cases: Vec<Vec<u8>> = (0..bytes.len()).step_by(23).map(|cut| bytes[..cut].to_vec()).collect();
+        for at in (0..bytes.len()).step_by(3) {
+            for value in [0u8, b'9', 0xff] {
+                let mut damaged = bytes.clone();
+                damaged[at] = value;
+                cases.push(damaged);
+            }
+        }
+        for damaged in cases {
+            std::fs::write(&path, &damaged).unwrap();
+            let read = PointChunks::open(&path, &ReadOptions::default()).and_then(|chunks| chunks.for_each_chunk(|_, _| Ok(())));
+            if let Err(e) = read {
+                assert!(e.to_string().contains("chunks_damaged.ply"), "{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_short_or_ascii_ply_is_read_whole_with_its_errors() {
+        let mut bytes = binary_ply(10, false);
+        bytes.truncate(bytes.len() - 60);
+        let path = write_temp("chunks_short.ply", &bytes);
+        let error = PointChunks::open(&path, &ReadOptions::default()).err().expect("truncated").to_string();
+        assert!(error.contains("chunks_short.ply") && error.contains("truncated"), "{error}");
+        let path = write_temp(
+            "chunks_ascii.ply",
+            b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n",
+        );
+        let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
+        assert_eq!((chunks.len(), chunks.streams()), (2, false));
+    }
+
     #[test]
     fn a_file_read_whole_comes_in_chunks_of_its_rows() {
         let text: String = (0..70_000).map(|i| format!("{i} {} 0.5\n", i % 7)).collect();
         let path = write_temp("chunks.xyz", text.as_bytes());
         let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
-        assert_eq!((chunks.len(), chunks.streams()), (70_000, false));
+        assert_eq!((chunks.len(), chunks.streams(), chunks.format()), (70_000, false, PointFormat::Text));
         let mut seen = 0;
         chunks
             .for_each_chunk(|first, chunk| {

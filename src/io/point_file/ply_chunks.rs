@@ -1,0 +1,132 @@
+//! Binary PLY files whose vertex records have a fixed size (no list property in them or in the
+//! elements before them), read in chunks of records: a first pass finds what the whole file
+//! decides (the shift of far coordinates, from the first vertex; the scaling of float colours,
+//! from their largest value), so each chunk holds the values of the file read whole. Other PLY
+//! files are read whole ([`super::PointChunks`] falls back).
+
+use std::fs::File;
+use std::io::{BufReader, Seek};
+use std::os::unix::fs::FileExt;
+use std::path::Path;
+
+use super::columns::{RawColumn, colour_divisor, free_colour_max, into_table_with};
+use super::ply_header::{Element, Encoding, Property, read_header};
+use super::{PointFormat, PointTable};
+use crate::error::{PccnError, Result};
+
+/// Vertex records decoded per chunk.
+const CHUNK_RECORDS: usize = 1 << 16;
+
+/// What a first pass over a binary PLY file found.
+#[derive(Clone, Debug)]
+pub(super) struct PlyScan {
+    /// Byte offset of the first vertex record.
+    start: u64,
+    /// Bytes per vertex record.
+    size: usize,
+    /// Vertices in the file.
+    pub points: usize,
+    big_endian: bool,
+    vertex: Element,
+    /// Per scalar property, what its values are kept relative to.
+    shifts: Vec<f64>,
+    /// What free-range colour values are divided by.
+    free_colour_divisor: f32,
+}
+
+/// The first pass, or `None` when the file is not one this reader streams (ascii, list
+/// properties, too short for its header's counts: the whole read gives the error).
+///
+/// # Errors
+/// The file cannot be opened or read, or its header is malformed (naming the file).
+pub(super) fn scan_ply(path: &Path) -> Result<Option<PlyScan>> {
+    let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
+    let length = file.metadata().map_err(|e| PccnError::io(path, e))?.len();
+    let mut reader = BufReader::new(file);
+    let header = read_header(path, &mut reader)?;
+    let Encoding::Binary { big_endian } = header.encoding else { return Ok(None) };
+    let Some(vertex_at) = header.elements.iter().position(|e| e.name == "vertex") else { return Ok(None) };
+    let mut start = reader.stream_position().map_err(|e| PccnError::io(path, e))?;
+    for element in &header.elements[..vertex_at] {
+        let Some(size) = element.fixed_size() else { return Ok(None) };
+        let Some(next) = (size as u64).checked_mul(element.count).and_then(|b| b.checked_add(start)) else { return Ok(None) };
+        start = next;
+    }
+    let vertex = header.elements[vertex_at].clone();
+    let size = match vertex.fixed_size() {
+        Some(size) if size > 0 => size,
+        _ => return Ok(None),
+    };
+    let fits = (size as u64).checked_mul(vertex.count).and_then(|b| b.checked_add(start)).is_some_and(|end| end <= length);
+    let (Ok(points), true) = (usize::try_from(vertex.count), fits) else { return Ok(None) };
+    let mut scan = PlyScan { start, size, points, big_endian, vertex, shifts: vec![], free_colour_divisor: 1.0 };
+    // The first vertex fixes the shifts (as the whole read's first value does); the colours'
+    // largest value, their scaling.
+    let file = reader.into_inner();
+    if points > 0 {
+        scan.shifts = scan.decode(&file, path, 0..1, None)?.iter().map(|c| c.shift).collect();
+    }
+    let mut max = 0.0f32;
+    for begin in (0..points).step_by(CHUNK_RECORDS) {
+        let shifts = scan.shifts.clone();
+        max = max.max(free_colour_max(&scan.decode(&file, path, begin..(begin + CHUNK_RECORDS).min(points), Some(&shifts))?));
+    }
+    scan.free_colour_divisor = colour_divisor(max);
+    Ok(Some(scan))
+}
+
+impl PlyScan {
+    /// Added to every chunk's x, y, z to get the file's coordinates.
+    pub fn origin(&self) -> [f64; 3] {
+        let mut origin = [0.0; 3];
+        let names = self.vertex.properties.iter().filter_map(|p| match p {
+            Property::Scalar { name, .. } => Some(name),
+            Property::List { .. } => None,
+        });
+        for (name, shift) in names.zip(&self.shifts) {
+            if let Some(axis) = ["x", "y", "z"].iter().position(|a| name.trim().eq_ignore_ascii_case(a)) {
+                origin[axis] += shift;
+            }
+        }
+        origin
+    }
+
+    /// The records `rows` decoded into the vertex's scalar columns, kept relative to `shifts`
+    /// (`None`: each column's first value decides, as in the whole read).
+    fn decode(&self, file: &File, path: &Path, rows: std::ops::Range<usize>, shifts: Option<&[f64]>) -> Result<Vec<RawColumn>> {
+        let mut bytes = vec![0u8; rows.len() * self.size];
+        file.read_exact_at(&mut bytes, self.start + (rows.start * self.size) as u64).map_err(|e| PccnError::io(path, e))?;
+        let mut columns = Vec::new();
+        let mut offset = 0;
+        for property in &self.vertex.properties {
+            let Property::Scalar { name, ty } = property else { continue };
+            let mut column = RawColumn::new(name.clone(), ty.range());
+            let shift = shifts.map(|s| s[columns.len()]);
+            column.values.reserve_exact(rows.len());
+            for record in bytes.chunks_exact(self.size) {
+                let value = ty.decode(record.get(offset..).unwrap_or_default(), self.big_endian).unwrap_or(f64::NAN);
+                match shift {
+                    Some(shift) => column.values.push((value - shift) as f32),
+                    None => column.push(value),
+                }
+            }
+            if let Some(shift) = shift {
+                column.shift = shift;
+            }
+            offset += ty.size();
+            columns.push(column);
+        }
+        Ok(columns)
+    }
+}
+
+/// The second pass: the vertices in chunks, each as a table with the whole read's columns and
+/// scaling; `visit(first_row, table)`.
+pub(super) fn read_ply_chunks(path: &Path, scan: &PlyScan, visit: &mut dyn FnMut(usize, PointTable) -> Result<()>) -> Result<()> {
+    let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
+    for begin in (0..scan.points).step_by(CHUNK_RECORDS) {
+        let raw = scan.decode(&file, path, begin..(begin + CHUNK_RECORDS).min(scan.points), Some(&scan.shifts))?;
+        visit(begin, into_table_with(path, PointFormat::Ply, [0.0; 3], raw, Some(scan.free_colour_divisor))?)?;
+    }
+    Ok(())
+}
