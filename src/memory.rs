@@ -20,8 +20,8 @@ pub fn peak_resident_bytes() -> Option<u64> {
 /// products themselves (a 16,384 x 32 layer's forward pass took 22-36 ms with glibc's defaults,
 /// 12-24 ms with these settings). A cloud of 2 M points makes every `[n, 32]` output 256 MB,
 /// beyond the largest mmap threshold glibc accepts (32 MiB): mapped afresh for each product, the
-/// 8-layer network's forward pass took twice as long (BENCHMARKS.md, "Cost per point from 120k to
-/// 8 M points"), so mappings are turned off altogether (`M_MMAP_MAX` = 0) and large blocks come
+/// 8-layer network's forward pass took twice as long (BENCHMARKS.md, "Large clouds (issue 33)"),
+/// so mappings are turned off altogether (`M_MMAP_MAX` = 0) and large blocks come
 /// from the heap and return to it.
 /// Freed blocks stay in the arena of the thread that freed them,
 /// so with many arenas the kept memory adds up: the training step peaked at 163-164 MB with

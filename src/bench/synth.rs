@@ -26,7 +26,7 @@ pub enum SynthDataset {
     /// ModelNet40: `.off` meshes of the 40 classes.
     Modelnet40,
     /// Aerial-lidar-like LAS tiles (`tile_000.las`, ...): ground, buildings and trees with
-    /// colour, intensity and ASPRS classes; any size, written in batches.
+    /// colour, intensity and ASPRS classes; any size, written as they are generated.
     AerialLas,
 }
 

@@ -143,15 +143,9 @@ impl SegmentationBatch {
 
     /// The batch with the occupancy volume of every cloud in `grid` added, its points located in
     /// a volume `stride` times coarser (what a voxel network's output is).
-    pub fn with_voxels(
-        mut self,
-        clouds: &[(&SegmentationCloud, &Neighborhood)],
-        grid: &crate::geometry::VoxelGrid,
-        stride: usize,
-        device: &Device,
-    ) -> Self {
-        let frames: Vec<Vec<&[f32]>> = clouds.iter().map(|(c, _)| vec![c.positions.as_slice()]).collect();
-        let points: Vec<&[f32]> = clouds.iter().map(|(c, _)| c.positions.as_slice()).collect();
+    pub fn with_voxels(mut self, clouds: &[&SegmentationCloud], grid: &crate::geometry::VoxelGrid, stride: usize, device: &Device) -> Self {
+        let frames: Vec<Vec<&[f32]>> = clouds.iter().map(|c| vec![c.positions.as_slice()]).collect();
+        let points: Vec<&[f32]> = clouds.iter().map(|c| c.positions.as_slice()).collect();
         self.voxels = Some(super::VoxelInput::new(grid, &frames, &points, stride, device));
         self
     }

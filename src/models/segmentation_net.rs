@@ -44,7 +44,7 @@ impl SegmentationNet {
     ) -> SegmentationBatch {
         let batch = SegmentationBatch::new(clouds, classes, device);
         match self.voxel_input(grid) {
-            Some((grid, stride)) => batch.with_voxels(clouds, &grid, stride, device),
+            Some((grid, stride)) => batch.with_voxels(&clouds.iter().map(|(c, _)| *c).collect::<Vec<_>>(), &grid, stride, device),
             None => batch,
         }
     }
@@ -61,11 +61,7 @@ impl SegmentationNet {
     ) -> SegmentationBatch {
         let batch = SegmentationBatch::single(cloud, neighborhood, classes, device);
         match self.voxel_input(grid) {
-            Some((grid, stride)) => {
-                let frames = vec![vec![cloud.positions.as_slice()]];
-                let points = vec![cloud.positions.as_slice()];
-                SegmentationBatch { voxels: Some(crate::data::VoxelInput::new(&grid, &frames, &points, stride, device)), ..batch }
-            }
+            Some((grid, stride)) => batch.with_voxels(&[cloud], &grid, stride, device),
             None => batch,
         }
     }

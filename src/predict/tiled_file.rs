@@ -1,5 +1,6 @@
 //! `pccn-predict` with `Blocks(points: P)`: one file through the network in tiles, never held
-//! whole. Four passes over the file's chunks ([`PointChunks`]): the first finds the points'
+//! whole. Three passes over the file's chunks ([`PointChunks`], which read it once more to open
+//! it) and one to write the outputs: the first finds the points'
 //! extent and checks their fields and values; the second counts them in the cells of a grid
 //! over the x-y plane, which is cut into tiles of at most P / 2 points ([`TileGrid`]); the
 //! third writes every point to a spill file beside the predictions, tile after tile

@@ -1,8 +1,8 @@
 //! Aerial-lidar-like LAS tiles of any size (`pccn-bench synth --dataset aerial-las`): rolling
 //! ground, box buildings and round tree crowns, about 20 points per square metre, with colour,
 //! intensity and the ASPRS classes (2 ground, 5 high vegetation, 6 building), in UTM-sized
-//! coordinates. Points are generated and written in batches, so a 50 M-point file needs no more
-//! memory than a small one.
+//! coordinates. Each point is generated and handed to a buffered writer, so a 50 M-point file
+//! needs no more memory than a small one.
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -22,8 +22,6 @@ const BUILDING_CELL: f64 = 40.0;
 const TREE_CELL: f64 = 9.0;
 /// The tile's south-west corner (a UTM-like easting and northing).
 const CORNER: [f64; 2] = [500_000.0, 4_200_000.0];
-/// Points generated and written per batch.
-const BATCH: usize = 1 << 20;
 
 /// What `write_synthetic_aerial_las` writes.
 #[derive(Clone, Debug)]
@@ -134,13 +132,8 @@ pub fn write_synthetic_aerial_las(out: &Path, spec: &AerialSynth, progress: &(dy
         let mut writer =
             Writer::new(BufWriter::with_capacity(1 << 20, file), header).map_err(|e| PccnError::format(&path, e.to_string()))?;
         let mut rng = SplitMix64::new(seed);
-        let mut left = spec.points_per_tile;
-        while left > 0 {
-            let batch = left.min(BATCH);
-            for _ in 0..batch {
-                writer.write_point(point(seed, &mut rng, side)).map_err(|e| PccnError::format(&path, e.to_string()))?;
-            }
-            left -= batch;
+        for _ in 0..spec.points_per_tile {
+            writer.write_point(point(seed, &mut rng, side)).map_err(|e| PccnError::format(&path, e.to_string()))?;
         }
         let file = writer.into_inner().map_err(|e| PccnError::format(&path, e.to_string()))?;
         let file = file.into_inner().map_err(|e| PccnError::io(&path, e.into_error()))?;
