@@ -11,14 +11,14 @@ pub enum PccnError {
     #[error(transparent)]
     Neighbors(#[from] NeighborError),
 
-    /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    /// Reading or writing a file failed. The operating system's words are in the message, not
+    /// in `source()`, so a chain printed whole (`{:#}`) says them once.
+    #[error("{path}: {error}")]
     Io {
         /// The file or folder.
         path: PathBuf,
         /// What the operating system said.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
 
     /// A file was read but its contents are not what the format requires.
@@ -60,7 +60,7 @@ pub enum PccnError {
 impl PccnError {
     /// Wraps an I/O error with the path it concerns.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        PccnError::Io { path: path.into(), source }
+        PccnError::Io { path: path.into(), error: source }
     }
 
     /// A format error for `path`.
@@ -77,3 +77,17 @@ impl From<crate::config::ConfigError> for PccnError {
 
 /// Result with [`PccnError`].
 pub type Result<T, E = PccnError> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_io_error_printed_as_a_chain_says_the_reason_once() {
+        let error = anyhow::Error::from(PccnError::io("scan.las", std::io::Error::from(std::io::ErrorKind::NotFound)));
+        let reason = std::io::Error::from(std::io::ErrorKind::NotFound).to_string();
+        let chain = format!("{error:#}");
+        assert!(chain.starts_with("scan.las: "), "{chain}");
+        assert_eq!(chain.matches(&reason).count(), 1, "{chain}");
+    }
+}

@@ -40,14 +40,13 @@ pub enum ConfigError {
         /// The names `configs/` holds.
         known: Vec<String>,
     },
-    /// The file could not be read.
-    #[error("{path}: {source}", path = path.display())]
+    /// The file could not be read (the reason in the message, not in `source()`).
+    #[error("{path}: {error}", path = path.display())]
     Read {
         /// The experiment file.
         path: PathBuf,
         /// Why it could not be read.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not valid RON, or not the shape of an experiment (a typo in a field name, a wrong type).
     #[error("{at}: {message}")]

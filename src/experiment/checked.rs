@@ -37,7 +37,7 @@ pub struct Experiment {
 impl Experiment {
     /// Reads, parses, overrides and validates `path`.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ConfigError> {
-        let bytes = std::fs::read(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let bytes = std::fs::read(path).map_err(|error| ConfigError::Read { path: path.to_path_buf(), error })?;
         let text = String::from_utf8(bytes).map_err(|e| {
             let at = e.utf8_error().valid_up_to();
             ConfigError::Parse {
@@ -58,7 +58,7 @@ impl Experiment {
     /// dataset folder need not exist: for what needs only the network (its size, benchmarks of
     /// it). Reading data through it fails with the reader's own error.
     pub fn load_without_data(path: &Path, overrides: &Overrides) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.to_path_buf(), error })?;
         Self::checked(path, &text, overrides, false)
     }
 
