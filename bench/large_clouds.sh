@@ -6,7 +6,8 @@
 #   2. pccn-predict EveryPoint on a generated 2 M-point S3DIS room (an 8-layer IndoorPccn of the
 #      S3DIS config's shape after one training step);
 #   3. pccn-predict Blocks(points: 65536) on generated aerial LAS files of 1 M and 50 M points
-#      with the demo checkpoint (this build only at 50 M: the baseline needs about 9 GB there).
+#      with the demo checkpoint (this build only at 50 M: the baseline needs about 9 GB there);
+#   4. the same on generated aerial text files (x y z red green blue) of 1 M and 8 M points.
 # usage: bench/large_clouds.sh OLD_BIN_DIR NEW_BIN_DIR DEMO_CHECKPOINT WORK_DIR > log
 set -euo pipefail
 old=$1; new=$2; demo=$3; work=$4
@@ -56,5 +57,29 @@ for points in 1000000 50000000; do
     for bin in $bins; do
         rm -rf "$work/aerial-out"
         echo "$bin $points: $("$bin/pccn-predict" --checkpoint "$demo" --input "$work/aerial-$points/tile_000.las" --output "$work/aerial-out" --quiet --set 'sampling.eval=Blocks(points: 65536)' | tail -1)"
+    done
+done
+echo "== 4. Blocks on aerial text files"
+python3 - "$work" <<'PY'
+import sys, numpy as np
+rng = np.random.default_rng(3)
+for n, name in [(1_000_000, "t1m.txt"), (8_000_000, "t8m.txt")]:
+    side = np.sqrt(n / 20.0)  # about 20 points a square metre
+    x = rng.uniform(0, side, n); y = rng.uniform(0, side, n)
+    z = 0.05 * np.sin(x / 7) + 0.02 * rng.standard_normal(n)
+    roof = ((x // 25) % 3 == 0) & ((y // 25) % 3 == 0)
+    z[roof] += rng.uniform(3, 12, roof.sum())
+    colour = np.clip(np.where(roof[:, None], [[180, 60, 50]], [[90, 140, 70]]) + rng.integers(-20, 20, (n, 3)), 0, 255)
+    with open(f"{sys.argv[1]}/{name}", "w") as f:
+        f.write("x y z red green blue\n")
+        for i in range(0, n, 500_000):
+            rows = slice(i, i + 500_000)
+            block = np.column_stack([x[rows] + 637000, y[rows] + 4850000, z[rows] + 200, colour[rows]])
+            np.savetxt(f, block, fmt=["%.3f", "%.3f", "%.3f", "%d", "%d", "%d"])
+PY
+for name in t1m t8m; do
+    for bin in "$old" "$new"; do
+        rm -rf "$work/text-out"
+        /usr/bin/time -f "$bin $name: %e s wall, %M KB peak" "$bin/pccn-predict" --checkpoint "$demo" --input "$work/$name.txt" --output "$work/text-out" --quiet --set 'sampling.eval=Blocks(points: 65536)' 2>&1 | tail -2
     done
 done

@@ -1,6 +1,6 @@
-//! Clouds larger than memory: `pccn-predict` with `Blocks` reads a LAS file in chunks and runs
-//! it in tiles, so every point is classified, the outputs are complete, a file that one tile
-//! holds gets the whole-cloud prediction, and peak memory does not grow with the file.
+//! Clouds larger than memory: `pccn-predict` with `Blocks` reads a LAS (or text) file in chunks
+//! and runs it in tiles, so every point is classified, the outputs are complete, a file that one
+//! tile holds gets the whole-cloud prediction, and peak memory does not grow with the file.
 
 mod common;
 
@@ -25,6 +25,22 @@ fn aerial(dir: &Path, points: usize) -> std::path::PathBuf {
     let out = dir.join(format!("aerial-{points}"));
     write_synthetic_aerial_las(&out, &AerialSynth { tiles: 1, points_per_tile: points, seed: 2 }, &|| {}).unwrap();
     out.join("tile_000.las")
+}
+
+/// The points of `las` as a text file `x y z red green blue` (8-bit colours) beside it.
+fn as_text(las: &Path) -> std::path::PathBuf {
+    use std::io::Write;
+    let table = read_point_file(las, &ReadOptions::default()).unwrap();
+    let (positions, colours) = (table.positions().unwrap(), table.colours().unwrap());
+    let path = las.with_extension("txt");
+    let mut out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    for (p, c) in positions.chunks_exact(3).zip(colours.chunks_exact(3)) {
+        let [x, y, z] = [0, 1, 2].map(|a| f64::from(p[a]) + table.origin[a]);
+        let [r, g, b] = [0, 1, 2].map(|a| (c[a] * 255.0).round() as u8);
+        writeln!(out, "{x:.3} {y:.3} {z:.3} {r} {g} {b}").unwrap();
+    }
+    out.flush().unwrap();
+    path
 }
 
 fn eval_set(value: &str) -> Overrides {
@@ -98,9 +114,15 @@ fn memory_in_tiles_does_not_grow_with_the_file() {
     trained(&dir);
     let small = aerial(&dir, 100_000);
     let large = aerial(&dir, 800_000);
-    let (small_peak, large_peak) = (predict_peak(&dir, &small, "small"), predict_peak(&dir, &large, "large"));
-    // Read whole, 700,000 more points would cost about 130 MB (185 bytes a point in blocks
-    // before this reader); in tiles they cost 2 bytes each and the grid.
-    assert!(large_peak < small_peak + 30.0, "peak {small_peak} MB for 100,000 points, {large_peak} MB for 800,000");
+    for (small, large) in [(small.clone(), large.clone()), (as_text(&small), as_text(&large))] {
+        let (small_peak, large_peak) = (predict_peak(&dir, &small, "small"), predict_peak(&dir, &large, "large"));
+        // Read whole, 700,000 more points would cost about 130 MB (185 bytes a point in blocks
+        // before this reader); in tiles they cost 2 bytes each and the grid.
+        assert!(
+            large_peak < small_peak + 30.0,
+            "{}: peak {small_peak} MB for 100,000 points, {large_peak} MB for 800,000",
+            large.display()
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -14,7 +14,7 @@ mod velodyne;
 
 pub use atomic::write_atomically;
 pub use listing::sorted_entries;
-pub use npy::{NpyArray, NpyData, read_npy, write_npy_f32, write_npy_i64};
+pub use npy::{NpyArray, NpyData, NpyDtype, NpyLayout, read_npy, read_npy_layout, write_npy_f32, write_npy_i64};
 pub use off_mesh::{TriangleMesh, normalize_to_unit_sphere, read_off};
 pub use ply::write_ply;
 pub use point_file::{

@@ -1,5 +1,6 @@
 //! NumPy `.npy` (format 1.0 and 2.0): little-endian float32, float64 and int64 arrays in C order.
 
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 use super::atomic::write_atomically;
@@ -77,28 +78,76 @@ fn header(descr: &str, shape: &[usize]) -> Vec<u8> {
     bytes
 }
 
-/// Reads a little-endian float32, float64 or int64 array in C order.
+/// The element type of a `.npy` array pccn reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NpyDtype {
+    /// `<f4`
+    F32,
+    /// `<f8`
+    F64,
+    /// `<i8`
+    I64,
+}
+
+impl NpyDtype {
+    /// Bytes per element.
+    pub fn size(self) -> usize {
+        match self {
+            NpyDtype::F32 => 4,
+            NpyDtype::F64 | NpyDtype::I64 => 8,
+        }
+    }
+
+    /// The element in `bytes` (exactly [`NpyDtype::size`] of them) as f32: float64 rounded,
+    /// int64 converted.
+    pub fn to_f32(self, bytes: &[u8]) -> f32 {
+        match self {
+            NpyDtype::F32 => f32::from_le_bytes(bytes.try_into().unwrap_or_default()),
+            NpyDtype::F64 => f64::from_le_bytes(bytes.try_into().unwrap_or_default()) as f32,
+            NpyDtype::I64 => i64::from_le_bytes(bytes.try_into().unwrap_or_default()) as f32,
+        }
+    }
+}
+
+/// Where a `.npy` file's array lies: its shape, element type and first data byte.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NpyLayout {
+    /// The shape, outermost axis first.
+    pub shape: Vec<usize>,
+    /// The element type.
+    pub dtype: NpyDtype,
+    /// The byte offset of the first element.
+    pub data_start: u64,
+}
+
+/// Reads a `.npy` file's header only, checking that the file holds exactly the data its shape
+/// needs.
 ///
 /// # Errors
-/// Names the file for a missing file, a bad magic or header, Fortran order, another dtype
-/// (big-endian, integers other than int64, objects), or a data size that disagrees with the shape
-/// (computed without overflow).
-pub fn read_npy(path: &Path) -> Result<NpyArray> {
-    let bytes = std::fs::read(path).map_err(|e| PccnError::io(path, e))?;
+/// As [`read_npy`].
+pub fn read_npy_layout(path: &Path) -> Result<NpyLayout> {
+    let mut file = std::fs::File::open(path).map_err(|e| PccnError::io(path, e))?;
+    let length = file.metadata().map_err(|e| PccnError::io(path, e))?.len();
     let bad = |message: String| PccnError::format(path, message);
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+    let mut lead = [0u8; 12];
+    let lead_len = (length.min(12)) as usize;
+    file.read_exact(&mut lead[..lead_len]).map_err(|e| PccnError::io(path, e))?;
+    if lead_len < 10 || &lead[..6] != b"\x93NUMPY" {
         return Err(bad("not a .npy file (missing the \\x93NUMPY magic)".into()));
     }
-    let (header_len, header_start) = match bytes[6] {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+    let (header_len, header_start) = match lead[6] {
+        1 => (u64::from(u16::from_le_bytes([lead[8], lead[9]])), 10u64),
+        2 | 3 if lead_len >= 12 => (u64::from(u32::from_le_bytes([lead[8], lead[9], lead[10], lead[11]])), 12),
         v => return Err(bad(format!("unsupported .npy format version {v}"))),
     };
     let data_start = header_start + header_len;
-    if bytes.len() < data_start {
+    if length < data_start {
         return Err(bad("header runs past the end of the file".into()));
     }
-    let dict = std::str::from_utf8(&bytes[header_start..data_start]).map_err(|_| bad("header is not text".into()))?;
+    // Sized by the file's length, checked above, not by the count alone.
+    let mut dict = vec![0u8; header_len as usize];
+    file.seek(SeekFrom::Start(header_start)).and_then(|_| file.read_exact(&mut dict)).map_err(|e| PccnError::io(path, e))?;
+    let dict = std::str::from_utf8(&dict).map_err(|_| bad("header is not text".into()))?;
     let descr = dict_value(dict, "descr").ok_or_else(|| bad(format!("header has no 'descr': {dict}")))?;
     let descr = descr.trim_matches(|c| c == '\'' || c == '"');
     let fortran = dict_value(dict, "fortran_order").ok_or_else(|| bad("header has no 'fortran_order'".into()))?;
@@ -106,10 +155,10 @@ pub fn read_npy(path: &Path) -> Result<NpyArray> {
         return Err(bad("Fortran-ordered arrays are not supported; save with np.ascontiguousarray".into()));
     }
     let shape = parse_shape(dict).ok_or_else(|| bad(format!("cannot read the shape in header {dict}")))?;
-    let payload = &bytes[data_start..];
-    let element = match descr {
-        "<f4" | "f4" => 4,
-        "<f8" | "f8" | "<i8" | "i8" => 8,
+    let dtype = match descr {
+        "<f4" | "f4" => NpyDtype::F32,
+        "<f8" | "f8" => NpyDtype::F64,
+        "<i8" | "i8" => NpyDtype::I64,
         other => {
             return Err(bad(format!(
                 "dtype '{other}' is not supported (expected little-endian float32 '<f4', float64 '<f8' or int64 '<i8')"
@@ -117,17 +166,32 @@ pub fn read_npy(path: &Path) -> Result<NpyArray> {
         }
     };
     // Checked: a shape whose size wraps around must not match a short file.
-    let needed = shape.iter().try_fold(element, |n: usize, &d| n.checked_mul(d));
-    if needed != Some(payload.len()) {
+    let needed = shape.iter().try_fold(dtype.size() as u64, |n: u64, &d| n.checked_mul(d as u64));
+    let held = length - data_start;
+    if needed != Some(held) {
         let needed = needed.map_or_else(|| "more than 2^64".to_string(), |n| n.to_string());
-        return Err(bad(format!("shape {shape:?} needs {needed} bytes of data but the file holds {}", payload.len())));
+        return Err(bad(format!("shape {shape:?} needs {needed} bytes of data but the file holds {held}")));
     }
-    let data = match descr.trim_start_matches('<') {
-        "f4" => NpyData::F32(payload.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()),
-        "f8" => NpyData::F64(payload.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()),
-        _ => NpyData::I64(payload.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect()),
+    Ok(NpyLayout { shape, dtype, data_start })
+}
+
+/// Reads a little-endian float32, float64 or int64 array in C order.
+///
+/// # Errors
+/// Names the file for a missing file, a bad magic or header, Fortran order, another dtype
+/// (big-endian, integers other than int64, objects), or a data size that disagrees with the shape
+/// (computed without overflow).
+pub fn read_npy(path: &Path) -> Result<NpyArray> {
+    let layout = read_npy_layout(path)?;
+    let mut file = std::fs::File::open(path).map_err(|e| PccnError::io(path, e))?;
+    let mut payload = Vec::new();
+    file.seek(SeekFrom::Start(layout.data_start)).and_then(|_| file.read_to_end(&mut payload)).map_err(|e| PccnError::io(path, e))?;
+    let data = match layout.dtype {
+        NpyDtype::F32 => NpyData::F32(payload.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()),
+        NpyDtype::F64 => NpyData::F64(payload.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()),
+        NpyDtype::I64 => NpyData::I64(payload.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect()),
     };
-    Ok(NpyArray { shape, data })
+    Ok(NpyArray { shape: layout.shape, data })
 }
 
 /// The raw text of `key`'s value in the header dict, up to the next top-level comma.

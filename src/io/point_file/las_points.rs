@@ -242,7 +242,7 @@ pub(super) fn read_las_chunks(path: &Path, scan: &LasScan, visit: &mut dyn FnMut
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_support::{shared_sample, temp, write_temp};
+    use super::super::test_support::{assert_chunks_hold_the_whole_read, shared_sample, temp, write_temp};
     use super::super::{ReadOptions, read_point_file};
     use super::*;
 
@@ -285,20 +285,7 @@ mod tests {
     fn chunks_give_the_whole_tables_rows() {
         for name in ["las/simple.las", "las/simple.laz"] {
             let Some(path) = shared_sample(name) else { return };
-            let whole = read(&path).unwrap();
-            let scan = scan_las(&path).unwrap();
-            assert_eq!((scan.points, scan.origin), (whole.len(), whole.origin));
-            let mut rows = 0;
-            read_las_chunks(&path, &scan, &mut |first, chunk| {
-                assert_eq!(first, rows);
-                for name in whole.names() {
-                    assert_eq!(chunk.column(name).unwrap(), &whole.column(name).unwrap()[first..first + chunk.len()], "{name}");
-                }
-                rows += chunk.len();
-                Ok(())
-            })
-            .unwrap();
-            assert_eq!(rows, whole.len());
+            assert_chunks_hold_the_whole_read(&path, &ReadOptions::default());
         }
     }
 

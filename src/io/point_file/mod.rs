@@ -9,6 +9,7 @@ mod class_output;
 mod columns;
 mod las_check;
 mod las_points;
+mod npy_chunks;
 mod npy_points;
 mod ply_chunks;
 mod ply_header;
@@ -16,6 +17,7 @@ mod ply_reader;
 mod point_chunks;
 #[cfg(test)]
 mod test_support;
+mod text_chunks;
 mod text_points;
 
 use std::path::{Path, PathBuf};

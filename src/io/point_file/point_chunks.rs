@@ -1,13 +1,15 @@
-//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ, and binary
-//! PLY with fixed-size vertex records, are decoded chunk by chunk after a first pass that finds
-//! what the whole file decides (the points' origin and the colours' range), so each chunk holds
-//! the same values as the file read whole. The other files (ascii PLY, text, `.npy`) are read
-//! whole once and handed out in chunks.
+//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ, binary PLY
+//! with fixed-size vertex records, text and `.npy` are decoded chunk by chunk after a first pass
+//! that finds what the whole file decides (the points' origin and the colours' range), so each
+//! chunk holds the same values as the file read whole. The other files (ascii PLY and PLY with
+//! lists in the vertex records, KITTI `.bin` scans) are read whole once and handed out in chunks.
 
 use std::path::{Path, PathBuf};
 
 use super::las_points::{LasScan, read_las_chunks, scan_las};
+use super::npy_chunks::{NpyScan, read_npy_chunks, scan_npy};
 use super::ply_chunks::{PlyScan, read_ply_chunks, scan_ply};
+use super::text_chunks::{TextScan, read_text_chunks, scan_text};
 use super::{PointFormat, PointTable, ReadOptions, read_point_file};
 use crate::error::{PccnError, Result};
 
@@ -25,12 +27,17 @@ enum ChunkSource {
     Las(LasScan),
     /// Binary PLY of fixed-size vertex records: read again on every pass.
     Ply(PlyScan),
+    /// Text: parsed again on every pass.
+    Text(TextScan),
+    /// A `.npy` array: read again on every pass.
+    Npy(NpyScan),
     /// Any other format, held whole.
     Whole(PointTable),
 }
 
 impl PointChunks {
-    /// Opens `path` (a first pass over a LAS/LAZ file; the whole read of any other).
+    /// Opens `path` (a first pass over a LAS/LAZ, binary PLY, text or `.npy` file; the whole
+    /// read of any other).
     ///
     /// # Errors
     /// As [`read_point_file`]: the file named for anything its reader rejects.
@@ -42,6 +49,8 @@ impl PointChunks {
                 Some(scan) => ChunkSource::Ply(scan),
                 None => ChunkSource::Whole(read_point_file(path, options)?),
             },
+            Some(PointFormat::Text) => ChunkSource::Text(scan_text(path, options.columns.as_deref())?),
+            Some(PointFormat::Npy) => ChunkSource::Npy(scan_npy(path, options.columns.as_deref())?),
             _ => ChunkSource::Whole(read_point_file(path, options)?),
         };
         Ok(PointChunks { path: path.to_path_buf(), source })
@@ -57,6 +66,8 @@ impl PointChunks {
         match &self.source {
             ChunkSource::Las(scan) => scan.points,
             ChunkSource::Ply(scan) => scan.points,
+            ChunkSource::Text(scan) => scan.points,
+            ChunkSource::Npy(scan) => scan.points,
             ChunkSource::Whole(table) => table.len(),
         }
     }
@@ -71,6 +82,8 @@ impl PointChunks {
         match &self.source {
             ChunkSource::Las(_) => PointFormat::Las,
             ChunkSource::Ply(_) => PointFormat::Ply,
+            ChunkSource::Text(_) => PointFormat::Text,
+            ChunkSource::Npy(_) => PointFormat::Npy,
             ChunkSource::Whole(table) => table.format,
         }
     }
@@ -85,6 +98,8 @@ impl PointChunks {
         match &self.source {
             ChunkSource::Las(scan) => scan.origin,
             ChunkSource::Ply(scan) => scan.origin(),
+            ChunkSource::Text(scan) => scan.origin(),
+            ChunkSource::Npy(_) => [0.0; 3],
             ChunkSource::Whole(table) => table.origin,
         }
     }
@@ -112,6 +127,8 @@ impl PointChunks {
                 Ok(())
             }
             ChunkSource::Ply(scan) => read_ply_chunks(&self.path, scan, &mut visit),
+            ChunkSource::Text(scan) => read_text_chunks(&self.path, scan, &mut visit),
+            ChunkSource::Npy(scan) => read_npy_chunks(&self.path, scan, &mut visit),
             ChunkSource::Whole(table) => {
                 for first in (0..table.len()).step_by(WHOLE_CHUNK_ROWS) {
                     visit(first, table.rows(first..(first + WHOLE_CHUNK_ROWS).min(table.len())))?;
@@ -124,7 +141,7 @@ impl PointChunks {
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_support::write_temp;
+    use super::super::test_support::{assert_chunks_hold_the_whole_read, write_temp};
     use super::*;
 
     /// A binary PLY of `n` vertices (double x y z far from zero, float colours in 0..=255, a
@@ -159,22 +176,8 @@ mod tests {
     fn a_binary_ply_comes_in_chunks_with_the_whole_reads_values() {
         for big_endian in [false, true] {
             let path = write_temp(if big_endian { "chunks_be.ply" } else { "chunks_le.ply" }, &binary_ply(70_000, big_endian));
-            let whole = read_point_file(&path, &ReadOptions::default()).unwrap();
-            let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
-            assert!(chunks.streams());
-            assert_eq!((chunks.len(), chunks.origin()), (whole.len(), whole.origin));
-            let mut rows = 0;
-            chunks
-                .for_each_chunk(|first, chunk| {
-                    assert_eq!((first, chunk.names()), (rows, whole.names()));
-                    for name in whole.names() {
-                        assert_eq!(chunk.column(name).unwrap(), &whole.column(name).unwrap()[first..first + chunk.len()], "{name}");
-                    }
-                    rows += chunk.len();
-                    Ok(())
-                })
-                .unwrap();
-            assert_eq!(rows, 70_000);
+            let whole = assert_chunks_hold_the_whole_read(&path, &ReadOptions::default());
+            assert_eq!(whole.len(), 70_000);
             assert!(whole.colours().unwrap().iter().all(|c| (0.0..=1.0).contains(c)), "float colours scaled as one file");
         }
     }
@@ -217,10 +220,11 @@ mod tests {
 
     #[test]
     fn a_file_read_whole_comes_in_chunks_of_its_rows() {
-        let text: String = (0..70_000).map(|i| format!("{i} {} 0.5\n", i % 7)).collect();
-        let path = write_temp("chunks.xyz", text.as_bytes());
+        // A KITTI scan: x y z intensity, float32.
+        let bytes: Vec<u8> = (0..70_000).flat_map(|i| [i as f32, (i % 7) as f32, 0.5, 0.25]).flat_map(f32::to_le_bytes).collect();
+        let path = write_temp("chunks.bin", &bytes);
         let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
-        assert_eq!((chunks.len(), chunks.streams(), chunks.format()), (70_000, false, PointFormat::Text));
+        assert_eq!((chunks.len(), chunks.streams(), chunks.format()), (70_000, false, PointFormat::KittiBin));
         let mut seen = 0;
         chunks
             .for_each_chunk(|first, chunk| {

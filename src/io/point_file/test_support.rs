@@ -1,6 +1,8 @@
 //! Test helpers: files written to a temporary folder, and the shared real-file samples.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use super::{PointChunks, PointTable, ReadOptions, read_point_file};
 
 /// A path named `name` in this test process's temporary folder.
 pub(super) fn temp(name: &str) -> PathBuf {
@@ -33,4 +35,26 @@ pub(super) fn shared_sample(relative: &str) -> Option<PathBuf> {
         );
         None
     }
+}
+
+/// Reads `path` whole and in chunks, checks that it streams and that every chunk holds the whole
+/// read's rows, with its column names and origin; returns the whole read.
+pub(super) fn assert_chunks_hold_the_whole_read(path: &Path, options: &ReadOptions) -> PointTable {
+    let whole = read_point_file(path, options).unwrap();
+    let chunks = PointChunks::open(path, options).unwrap();
+    assert!(chunks.streams(), "{} streams", path.display());
+    assert_eq!((chunks.len(), chunks.origin(), chunks.format()), (whole.len(), whole.origin, whole.format));
+    let mut rows = 0;
+    chunks
+        .for_each_chunk(|first, chunk| {
+            assert_eq!((first, chunk.names(), chunk.origin), (rows, whole.names(), whole.origin));
+            for name in whole.names() {
+                assert_eq!(chunk.column(name).unwrap(), &whole.column(name).unwrap()[first..first + chunk.len()], "{name}");
+            }
+            rows += chunk.len();
+            Ok(())
+        })
+        .unwrap();
+    assert_eq!(rows, whole.len());
+    whole
 }

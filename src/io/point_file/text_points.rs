@@ -1,6 +1,7 @@
 //! Delimited text points (`.xyz .txt .csv .pts`): one point a line, values separated by
 //! whitespace or commas, an optional first line of column names, `#` and `//` comments,
-//! blank lines, and Leica `.pts` point-count lines. Read line by line, never whole.
+//! blank lines, and Leica `.pts` point-count lines. Read line by line, never whole
+//! (`text_chunks.rs` reads them in chunks of rows).
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -24,18 +25,18 @@ pub(super) fn next_line(reader: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io
 }
 
 /// The values of a line: split on commas when it has one (each value trimmed, quotes
-/// dropped), else on whitespace.
+/// dropped), else on ASCII whitespace (spaces, tabs).
 fn split_values(text: &str) -> Vec<&str> {
-    if text.contains(',') { text.split(',').map(|t| t.trim().trim_matches('"')).collect() } else { text.split_whitespace().collect() }
+    if text.contains(',') { text.split(',').map(|t| t.trim().trim_matches('"')).collect() } else { text.split_ascii_whitespace().collect() }
 }
 
 fn is_count_line(values: &[&str]) -> bool {
     values.len() == 1 && values[0].parse::<u64>().is_ok()
 }
 
-/// The first data row fixes the width and the names; the rest fill the columns.
-struct Rows {
-    columns: Vec<RawColumn>,
+/// What the first data row fixed: the column names (so the width) and its line.
+struct Layout {
+    names: Vec<String>,
     first_line: usize,
 }
 
@@ -46,6 +47,32 @@ struct Rows {
 /// values differs from the first row's, or names whose count differs from the rows' width;
 /// names the file for a column count with no default names.
 pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTable> {
+    let mut columns: Vec<RawColumn> = Vec::new();
+    let names = for_each_row(path, names, &mut |names, line, values| {
+        if columns.is_empty() {
+            columns = names.iter().map(|name| RawColumn::new(name.clone(), Range::Free)).collect();
+        }
+        for (column, text) in columns.iter_mut().zip(values) {
+            column.push(parse_value(path, line, text)?);
+        }
+        Ok(())
+    })?;
+    if columns.is_empty() {
+        columns = names.into_iter().map(|name| RawColumn::new(name, Range::Free)).collect();
+    }
+    into_table(path, PointFormat::Text, [0.0; 3], columns)
+}
+
+/// What [`for_each_row`] calls for a row: `(column_names, line, values)`.
+pub(super) type RowVisitor<'a> = dyn FnMut(&[String], usize, &[&str]) -> Result<()> + 'a;
+
+/// Calls `visit(column_names, line, values)` for every data row of the file in order, every
+/// row as wide as the names; returns the names (also for a file without rows: `names`, the
+/// header's, or x y z).
+///
+/// # Errors
+/// As [`read_text`], except the values' parsing, which is the visitor's; or what it returns.
+pub(super) fn for_each_row(path: &Path, names: Option<&[String]>, visit: &mut RowVisitor) -> Result<Vec<String>> {
     let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
     let mut reader = BufReader::new(file);
     let is_pts = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pts"));
@@ -55,7 +82,7 @@ pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTa
     let mut header: Option<(usize, Vec<String>)> = None;
     let mut first_content = true;
     let mut pending_count: Option<(usize, String)> = None;
-    let mut rows: Option<Rows> = None;
+    let mut layout: Option<Layout> = None;
     while let Some(line) = next_line(&mut reader, &mut buf).map_err(|e| PccnError::io(path, e))? {
         line_no += 1;
         let text = line.trim();
@@ -73,78 +100,65 @@ pub(super) fn read_text(path: &Path, names: Option<&[String]>) -> Result<PointTa
                 continue;
             }
         }
+        // A count line followed by rows of fewer than 3 values was a row of its own.
         if let Some((count_line, count)) = pending_count.take()
             && values.len() < 3
         {
-            push_row(path, &mut rows, names, header.as_ref(), count_line, &[count.as_str()])?;
+            let layout = layout.get_or_insert(start_layout(path, names, header.as_ref(), count_line, 1)?);
+            visit(&layout.names, count_line, &[count.as_str()])?;
         }
-        if let Some(rows) = &rows {
-            let width = rows.columns.len();
+        if let Some(layout) = &layout {
+            let width = layout.names.len();
             if values.len() != width {
                 if is_pts && width >= 3 && is_count_line(&values) {
                     continue;
                 }
-                let message = format!("{} values, but line {} has {width}", values.len(), rows.first_line);
+                let message = format!("{} values, but line {} has {width}", values.len(), layout.first_line);
                 return Err(bad(line_no, message));
             }
         }
-        push_row(path, &mut rows, names, header.as_ref(), line_no, &values)?;
+        let layout = match &mut layout {
+            Some(layout) => layout,
+            empty => empty.insert(start_layout(path, names, header.as_ref(), line_no, values.len())?),
+        };
+        visit(&layout.names, line_no, &values)?;
     }
-    let raw: Vec<RawColumn> = match rows {
-        Some(rows) => rows.columns,
-        None => {
-            let names = match (names, header) {
-                (Some(names), _) => names.to_vec(),
-                (None, Some((_, header))) => header,
-                (None, None) => ["x", "y", "z"].map(String::from).to_vec(),
-            };
-            names.into_iter().map(|name| RawColumn::new(name, Range::Free)).collect()
-        }
-    };
-    into_table(path, PointFormat::Text, [0.0; 3], raw)
+    Ok(match (layout, names, header) {
+        (Some(layout), _, _) => layout.names,
+        (None, Some(names), _) => names.to_vec(),
+        (None, None, Some((_, header))) => header,
+        (None, None, None) => ["x", "y", "z"].map(String::from).to_vec(),
+    })
 }
 
-/// Parses one row into `rows`, starting them (names and width) at the first row.
-fn push_row(
-    path: &Path,
-    rows: &mut Option<Rows>,
-    names: Option<&[String]>,
-    header: Option<&(usize, Vec<String>)>,
-    line: usize,
-    values: &[&str],
-) -> Result<()> {
+/// The layout the first data row (on `line`, `width` values wide) fixes: the names given, the
+/// header's, or the defaults for its width.
+fn start_layout(path: &Path, names: Option<&[String]>, header: Option<&(usize, Vec<String>)>, line: usize, width: usize) -> Result<Layout> {
     let bad = |message: String| PccnError::format(path, format!("line {line}: {message}"));
-    let rows = match rows {
-        Some(rows) => rows,
-        None => {
-            let width = values.len();
-            let names = match (names, header) {
-                (Some(names), _) => {
-                    if names.len() != width {
-                        return Err(bad(format!("{width} values, but {} column names were given", names.len())));
-                    }
-                    names.to_vec()
-                }
-                (None, Some((header_line, header))) => {
-                    if header.len() != width {
-                        let message = format!("{width} values, but the header on line {header_line} names {}", header.len());
-                        return Err(bad(message));
-                    }
-                    header.clone()
-                }
-                (None, None) => default_names(path, width).map_err(|e| match e {
-                    PccnError::Format { path, message } => PccnError::format(path, format!("line {line}: {message}")),
-                    other => other,
-                })?,
-            };
-            rows.insert(Rows { columns: names.into_iter().map(|name| RawColumn::new(name, Range::Free)).collect(), first_line: line })
+    let names = match (names, header) {
+        (Some(names), _) => {
+            if names.len() != width {
+                return Err(bad(format!("{width} values, but {} column names were given", names.len())));
+            }
+            names.to_vec()
         }
+        (None, Some((header_line, header))) => {
+            if header.len() != width {
+                return Err(bad(format!("{width} values, but the header on line {header_line} names {}", header.len())));
+            }
+            header.clone()
+        }
+        (None, None) => default_names(path, width).map_err(|e| match e {
+            PccnError::Format { path, message } => PccnError::format(path, format!("line {line}: {message}")),
+            other => other,
+        })?,
     };
-    for (column, text) in rows.columns.iter_mut().zip(values) {
-        let value = text.parse::<f64>().map_err(|_| bad(format!("`{text}` is not a number")))?;
-        column.push(value);
-    }
-    Ok(())
+    Ok(Layout { names, first_line: line })
+}
+
+/// The value `text` on `line` as a number, or an error naming the file and line.
+pub(super) fn parse_value(path: &Path, line: usize, text: &str) -> Result<f64> {
+    text.parse::<f64>().map_err(|_| PccnError::format(path, format!("line {line}: `{text}` is not a number")))
 }
 
 #[cfg(test)]
