@@ -78,7 +78,7 @@ impl Scalar {
     }
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 /// A property of an element: one value, or a list of values after its length.
 pub(super) enum Property {
     /// One value.
@@ -87,7 +87,7 @@ pub(super) enum Property {
     List { name: String, count: Scalar, item: Scalar },
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 /// An element: its name, declared record count and properties in order.
 pub(super) struct Element {
     pub name: String,

@@ -2,7 +2,8 @@
 //! become columns; other elements, before or after it, and list properties are skipped.
 //!
 //! No allocation is sized by a count the header declares: binary counts are checked against
-//! the bytes that follow, ascii columns grow line by line.
+//! the bytes that follow, ascii columns grow line by line. `ply_chunks.rs` reads the vertices in
+//! chunks.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
@@ -40,7 +41,7 @@ pub(super) fn read_ply(path: &Path) -> Result<PointTable> {
 }
 
 /// Empty columns for the vertex element's scalar properties, and each property's column.
-fn vertex_columns(vertex: &Element) -> (Vec<RawColumn>, Vec<Option<usize>>) {
+pub(super) fn vertex_columns(vertex: &Element) -> (Vec<RawColumn>, Vec<Option<usize>>) {
     let mut columns = Vec::new();
     let slots = vertex
         .properties
@@ -62,6 +63,27 @@ fn truncated(path: &Path, declared: u64, found: u64) -> PccnError {
 }
 
 fn read_ascii(path: &Path, header: &Header, vertex_at: usize, reader: &mut impl BufRead) -> Result<Vec<RawColumn>> {
+    let (mut columns, _) = vertex_columns(&header.elements[vertex_at]);
+    for_each_ascii_vertex(path, header, vertex_at, reader, &mut |values| {
+        columns.iter_mut().zip(values).for_each(|(column, &value)| column.push(value));
+        Ok(())
+    })?;
+    Ok(columns)
+}
+
+/// Reads an ascii PLY body after its header: skips the elements before the vertices and calls
+/// `visit(values)` with each vertex's scalar values, in the order of its scalar properties.
+///
+/// # Errors
+/// Names the file for a body that ends early, and the line of a vertex with too few or too many
+/// values or a value that is not a number; or what `visit` returns.
+pub(super) fn for_each_ascii_vertex(
+    path: &Path,
+    header: &Header,
+    vertex_at: usize,
+    reader: &mut impl BufRead,
+    visit: &mut dyn FnMut(&[f64]) -> Result<()>,
+) -> Result<()> {
     let mut buf = Vec::new();
     let mut line_no = header.lines;
     let mut next = |line_no: &mut usize| -> Result<Option<String>> {
@@ -80,25 +102,26 @@ fn read_ascii(path: &Path, header: &Header, vertex_at: usize, reader: &mut impl 
         }
     }
     let vertex = &header.elements[vertex_at];
-    let (mut columns, slots) = vertex_columns(vertex);
     let bad = |line: usize, message: String| PccnError::format(path, format!("line {line}: {message}"));
+    let mut values = Vec::new();
     let mut found = 0u64;
     while found < vertex.count {
         let line = next(&mut line_no)?.ok_or_else(|| truncated(path, vertex.count, found))?;
-        let mut tokens = line.split_whitespace().peekable();
+        let mut tokens = line.split_ascii_whitespace().peekable();
         if tokens.peek().is_none() {
             continue;
         }
-        for (property, slot) in vertex.properties.iter().zip(&slots) {
+        values.clear();
+        for property in &vertex.properties {
             let (name, token) = match property {
                 Property::Scalar { name, .. } | Property::List { name, .. } => (name, tokens.next()),
             };
             let token = token.ok_or_else(|| bad(line_no, format!("vertex {found} has too few values (none for property `{name}`)")))?;
             let value: f64 =
                 token.parse().map_err(|_| bad(line_no, format!("property `{name}` of vertex {found} is `{token}`, not a number")))?;
-            match (property, slot) {
-                (Property::Scalar { .. }, Some(column)) => columns[*column].push(value),
-                _ => {
+            match property {
+                Property::Scalar { .. } => values.push(value),
+                Property::List { .. } => {
                     if !(value >= 0.0 && value.fract() == 0.0) {
                         return Err(bad(line_no, format!("list `{name}` has length {value}")));
                     }
@@ -112,9 +135,10 @@ fn read_ascii(path: &Path, header: &Header, vertex_at: usize, reader: &mut impl 
             let message = format!("vertex {found} has more values than its {} properties", vertex.properties.len());
             return Err(bad(line_no, message));
         }
+        visit(&values)?;
         found += 1;
     }
-    Ok(columns)
+    Ok(())
 }
 
 /// Why a binary record could not be walked.

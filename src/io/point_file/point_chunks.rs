@@ -1,8 +1,9 @@
-//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ, binary PLY
-//! with fixed-size vertex records, text and `.npy` are decoded chunk by chunk after a first pass
-//! that finds what the whole file decides (the points' origin and the colours' range), so each
-//! chunk holds the same values as the file read whole. The other files (ascii PLY and PLY with
-//! lists in the vertex records, KITTI `.bin` scans) are read whole once and handed out in chunks.
+//! A point file read in chunks of rows, for clouds larger than memory: LAS and LAZ, PLY (ascii,
+//! and binary with fixed-size vertex records), text and `.npy` are decoded chunk by chunk after
+//! a first pass that finds what the whole file decides (the points' origin and the colours'
+//! range), so each chunk holds the same values as the file read whole. The other files (binary
+//! PLY with lists in its records, KITTI `.bin` scans) are read whole once and handed out in
+//! chunks.
 
 use std::path::{Path, PathBuf};
 
@@ -25,7 +26,7 @@ pub struct PointChunks {
 enum ChunkSource {
     /// LAS/LAZ: decoded again on every pass.
     Las(LasScan),
-    /// Binary PLY of fixed-size vertex records: read again on every pass.
+    /// PLY, ascii or of fixed-size binary vertex records: read again on every pass.
     Ply(PlyScan),
     /// Text: parsed again on every pass.
     Text(TextScan),
@@ -36,8 +37,8 @@ enum ChunkSource {
 }
 
 impl PointChunks {
-    /// Opens `path` (a first pass over a LAS/LAZ, binary PLY, text or `.npy` file; the whole
-    /// read of any other).
+    /// Opens `path` (a first pass over a LAS/LAZ, PLY, text or `.npy` file; the whole read of
+    /// a binary PLY with lists in its records and of a KITTI scan).
     ///
     /// # Errors
     /// As [`read_point_file`]: the file named for anything its reader rejects.
@@ -204,18 +205,55 @@ mod tests {
     }
 
     #[test]
-    fn a_short_or_ascii_ply_is_read_whole_with_its_errors() {
+    fn a_short_binary_ply_is_read_whole_with_its_errors() {
         let mut bytes = binary_ply(10, false);
         bytes.truncate(bytes.len() - 60);
         let path = write_temp("chunks_short.ply", &bytes);
         let error = PointChunks::open(&path, &ReadOptions::default()).err().expect("truncated").to_string();
         assert!(error.contains("chunks_short.ply") && error.contains("truncated"), "{error}");
-        let path = write_temp(
-            "chunks_ascii.ply",
-            b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n",
+    }
+
+    /// An ascii PLY of `n` vertices (far x y, uchar colours, a list in each vertex) after a
+    /// face element.
+    fn ascii_ply(n: usize) -> String {
+        let mut text = format!(
+            "ply\nformat ascii 1.0\ncomment by hand\nelement face 2\nproperty list uchar int vertex_indices\n\
+             element vertex {n}\nproperty double x\nproperty double y\nproperty float z\nproperty uchar red\n\
+             property uchar green\nproperty uchar blue\nproperty list uchar int extra\nend_header\n3 0 1 2\n3 1 2 0\n"
         );
-        let chunks = PointChunks::open(&path, &ReadOptions::default()).unwrap();
-        assert_eq!((chunks.len(), chunks.streams()), (2, false));
+        for i in 0..n {
+            let (x, y) = (637_000.5 + i as f64 * 0.01, 4_850_000.25 - i as f64 * 0.02);
+            text += &format!("{x:.3} {y:.3} {} {} {} {} 2 7 8\n", i % 13, i % 256, (i * 7) % 256, 40);
+        }
+        text
+    }
+
+    #[test]
+    fn an_ascii_ply_comes_in_chunks_with_the_whole_reads_values() {
+        let path = write_temp("chunks_ascii.ply", ascii_ply(150_000).as_bytes());
+        let whole = assert_chunks_hold_the_whole_read(&path, &ReadOptions::default());
+        assert_eq!((whole.len(), whole.names()), (150_000, vec!["x", "y", "z", "red", "green", "blue"]));
+        assert!(whole.origin[0] > 600_000.0 && whole.colours().unwrap().iter().all(|c| (0.0..=1.0).contains(c)));
+    }
+
+    #[test]
+    fn damaged_ascii_plys_are_errors_before_any_chunk() {
+        let bytes = ascii_ply(30).into_bytes();
+        let path = write_temp("chunks_ascii_damaged.ply", &bytes);
+        for at in (0..bytes.len()).step_by(5) {
+            for value in [b' ', b'\n', b'x', b'9'] {
+                let mut damaged = bytes.clone();
+                damaged[at] = value;
+                std::fs::write(&path, &damaged).unwrap();
+                let whole = read_point_file(&path, &ReadOptions::default());
+                // Whatever the whole read rejects, the chunks reject too, naming the file.
+                let chunked = PointChunks::open(&path, &ReadOptions::default()).and_then(|c| c.for_each_chunk(|_, _| Ok(())));
+                assert_eq!(chunked.is_ok(), whole.is_ok(), "{chunked:?} vs {whole:?}");
+                if let Err(e) = chunked {
+                    assert!(e.to_string().contains("chunks_ascii_damaged.ply"), "{e}");
+                }
+            }
+        }
     }
 
     #[test]
