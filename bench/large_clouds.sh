@@ -7,7 +7,8 @@
 #      S3DIS config's shape after one training step);
 #   3. pccn-predict Blocks(points: 65536) on generated aerial LAS files of 1 M and 50 M points
 #      with the demo checkpoint (this build only at 50 M: the baseline needs about 9 GB there);
-#   4. the same on generated aerial text files (x y z red green blue) of 1 M and 8 M points.
+#   4. the same on generated aerial text files (x y z red green blue) of 1 M and 8 M points;
+#   5. the same points as ascii PLY files.
 # usage: bench/large_clouds.sh OLD_BIN_DIR NEW_BIN_DIR DEMO_CHECKPOINT WORK_DIR > log
 set -euo pipefail
 old=$1; new=$2; demo=$3; work=$4
@@ -81,5 +82,16 @@ for name in t1m t8m; do
     for bin in "$old" "$new"; do
         rm -rf "$work/text-out"
         /usr/bin/time -f "$bin $name: %e s wall, %M KB peak" "$bin/pccn-predict" --checkpoint "$demo" --input "$work/$name.txt" --output "$work/text-out" --quiet --set 'sampling.eval=Blocks(points: 65536)' 2>&1 | tail -2
+    done
+done
+echo "== 5. Blocks on the same points as ascii PLY"
+for name in t1m t8m; do
+    n=$(($(wc -l < "$work/$name.txt") - 1))
+    { printf 'ply\nformat ascii 1.0\nelement vertex %d\nproperty double x\nproperty double y\nproperty double z\n' "$n"
+      printf 'property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n'
+      tail -n +2 "$work/$name.txt"; } > "$work/$name.ply"
+    for bin in "$old" "$new"; do
+        rm -rf "$work/ply-out"
+        /usr/bin/time -f "$bin $name.ply: %e s wall, %M KB peak" "$bin/pccn-predict" --checkpoint "$demo" --input "$work/$name.ply" --output "$work/ply-out" --quiet --set 'sampling.eval=Blocks(points: 65536)' 2>&1 | tail -2
     done
 done
