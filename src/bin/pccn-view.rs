@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use pccn::io::{ReadOptions, read_point_file, write_atomically};
+use pccn::io::{PointChunks, ReadOptions, write_atomically};
 use pccn::viz::{ViewerCloud, ViewerPage, class_palette};
 
 const EXAMPLES: &str = "\
@@ -52,15 +52,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     for path in cli.files.iter().chain(&cli.second) {
         anyhow::ensure!(path.is_file(), "{}: no such file", path.display());
     }
+    // Read in chunks: only the points the page draws are kept, so a file larger than memory
+    // can be viewed.
     for path in &cli.files {
-        let table = read_point_file(path, &ReadOptions::default())?;
-        clouds.push(ViewerCloud::from_table(&file_name(path), &table)?);
+        let chunks = PointChunks::open(path, &ReadOptions::default())?;
+        clouds.push(ViewerCloud::from_chunks(&file_name(path), &chunks)?);
     }
     if let Some(second) = &cli.second {
-        let table = read_point_file(second, &ReadOptions::default())?;
-        clouds[0].second = Some(table.positions()?);
+        let chunks = PointChunks::open(second, &ReadOptions::default())?;
+        clouds[0].second = Some(ViewerCloud::from_chunks(&file_name(second), &chunks)?.positions);
     }
-    let most = clouds.iter().flat_map(|c| c.predicted.iter().chain(c.truth.iter()).flatten()).filter(|&&c| c < 255).max().copied();
+    let most = clouds.iter().flat_map(ViewerCloud::classes).filter(|&c| c < 255).max();
     let (class_names, colours) = match (&cli.checkpoint, cli.classes.is_empty()) {
         (Some(checkpoint), _) => {
             let run = pccn::eval::TrainedRun::open(checkpoint, None, &pccn::experiment::Overrides::default())?;

@@ -290,7 +290,18 @@ pub fn write_tiled_predictions(
     }
     if let Some(names) = page {
         let name = chunks.path().file_name().map_or_else(|| stem.to_string(), |n| n.to_string_lossy().into_owned());
-        let cloud = crate::viz::ViewerCloud { name: name.clone(), positions: shown, predicted: Some(shown_classes), ..Default::default() };
+        // The legend counts every point of the file, not only the shown ones.
+        let mut counts = [0u64; 256];
+        classes.iter().for_each(|&c| counts[usize::from(c)] += 1);
+        let predicted = (0..=255u32).zip(counts).filter(|&(_, n)| n > 0).collect();
+        let whole = crate::viz::WholeCloud { points: classes.len(), predicted, truth: Default::default() };
+        let cloud = crate::viz::ViewerCloud {
+            name: name.clone(),
+            positions: shown,
+            predicted: Some(shown_classes),
+            whole: Some(whole),
+            ..Default::default()
+        };
         let html = crate::viz::ViewerPage::styled(name, names.to_vec(), style, vec![cloud]);
         let path = dir.join(format!("{stem}.html"));
         crate::io::write_atomically(&path, html.html().as_bytes())?;

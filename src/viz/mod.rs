@@ -43,4 +43,4 @@ pub use image::{GAP_COLOUR, RgbImage};
 pub use picture_style::PictureStyle;
 pub use png_file::{encode_png, write_png};
 pub use training_curves::{TrainingCurves, write_training_curves};
-pub use viewer_page::{MAX_SHOWN_POINTS, ViewerCloud, ViewerPage};
+pub use viewer_page::{MAX_SHOWN_POINTS, ViewerCloud, ViewerPage, WholeCloud};

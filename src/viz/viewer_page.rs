@@ -4,8 +4,10 @@
 //! the second. Everything is inside the file: the data as base64 in a JSON block, the renderer
 //! (`viewer.js`, our own, drawing into a 2D canvas) as a script.
 
+use std::collections::BTreeMap;
+
 use crate::error::Result;
-use crate::io::PointTable;
+use crate::io::{PointChunks, PointTable};
 use crate::viz::PictureStyle;
 
 /// Points drawn per cloud at most; a larger cloud is shown as an even subsample (the legend
@@ -36,6 +38,21 @@ pub struct ViewerCloud {
     pub flow: Option<Vec<f32>>,
     /// The second frame of a flow pair, `[m, 3]`.
     pub second: Option<Vec<f32>>,
+    /// The whole cloud's size and class counts when the arrays above hold a subsample of it;
+    /// `None`: they hold the whole cloud, and the page counts them.
+    pub whole: Option<WholeCloud>,
+}
+
+/// The size and class counts of a cloud shown as a subsample (a file read in chunks); classes
+/// of 65,535 and above are not counted.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WholeCloud {
+    /// Points in the whole cloud.
+    pub points: usize,
+    /// Points per predicted class.
+    pub predicted: BTreeMap<u32, u64>,
+    /// Points per true class.
+    pub truth: BTreeMap<u32, u64>,
 }
 
 /// Fields that hold a predicted class, and a true one, in the order they are looked for.
@@ -80,7 +97,51 @@ impl ViewerCloud {
             rgb: table.colours().map(|c| c.iter().map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect()),
             flow,
             second: None,
+            whole: None,
         })
+    }
+
+    /// [`ViewerCloud::from_table`] for a file read in chunks: only the rows the page draws are
+    /// kept (an even subsample of at most [`MAX_SHOWN_POINTS`]), and the classes of every row
+    /// are counted for the legend.
+    ///
+    /// # Errors
+    /// As [`ViewerCloud::from_table`], the row of a bad class counted in the whole file; or the
+    /// file cannot be read again.
+    pub fn from_chunks(name: &str, chunks: &PointChunks) -> Result<Self> {
+        let every = chunks.len().div_ceil(MAX_SHOWN_POINTS).max(1);
+        let mut whole = WholeCloud { points: chunks.len(), ..WholeCloud::default() };
+        let mut kept: Vec<(String, Vec<f32>)> = Vec::new();
+        chunks.for_each_chunk(|first, chunk| {
+            if kept.is_empty() {
+                kept = chunk.names().into_iter().map(|n| (n.to_string(), Vec::new())).collect();
+            }
+            for (fields, counts) in [(&PREDICTED_FIELDS, &mut whole.predicted), (&TRUE_FIELDS, &mut whole.truth)] {
+                if let Some(field) = fields.iter().find(|n| chunk.has(n)) {
+                    // Classes the page cannot show (u16 codes) are not counted, so a hostile
+                    // file cannot grow the counts beyond 65,535 entries.
+                    for class in chunk.labels_from(field, first)?.into_iter().filter(|&c| c < u32::from(NO_CLASS)) {
+                        *counts.entry(class).or_default() += 1;
+                    }
+                }
+            }
+            for (name, values) in &mut kept {
+                let column = chunk.column(name).unwrap_or_default();
+                values.extend((first.next_multiple_of(every) - first..column.len()).step_by(every).map(|r| column[r]));
+            }
+            Ok(())
+        })?;
+        let table = PointTable::from_columns(chunks.path().to_path_buf(), chunks.format(), chunks.origin(), kept)?;
+        let mut cloud = Self::from_table(name, &table)?;
+        cloud.whole = Some(whole);
+        Ok(cloud)
+    }
+
+    /// The classes the cloud holds, predicted or true: those of the shown points, then those
+    /// counted in the whole cloud (repeats included).
+    pub fn classes(&self) -> impl Iterator<Item = u32> + '_ {
+        let shown = self.predicted.iter().chain(self.truth.iter()).flatten().copied();
+        shown.chain(self.whole.iter().flat_map(|w| w.predicted.keys().chain(w.truth.keys())).copied())
     }
 }
 
@@ -132,10 +193,21 @@ impl ViewerPage {
         let classes = self.class_names.len();
         let as_u16 = |c: &u32| if (*c as usize) < classes { *c as u16 } else { NO_CLASS };
         let mut counts = vec![[0u64; 2]; classes];
-        for (which, labels) in [&cloud.predicted, &cloud.truth].into_iter().enumerate() {
-            for &c in labels.iter().flatten() {
-                if let Some(count) = counts.get_mut(c as usize) {
-                    count[which] += 1;
+        match &cloud.whole {
+            Some(whole) => {
+                for (which, counted) in [&whole.predicted, &whole.truth].into_iter().enumerate() {
+                    for (&c, &count) in counted.range(..classes as u32) {
+                        counts[c as usize][which] = count;
+                    }
+                }
+            }
+            None => {
+                for (which, labels) in [&cloud.predicted, &cloud.truth].into_iter().enumerate() {
+                    for &c in labels.iter().flatten() {
+                        if let Some(count) = counts.get_mut(c as usize) {
+                            count[which] += 1;
+                        }
+                    }
                 }
             }
         }
@@ -146,7 +218,7 @@ impl ViewerPage {
             cloud.fields.iter().map(|(name, values)| serde_json::json!({ "name": name, "values": floats(&pick(values, 1)) })).collect();
         serde_json::json!({
             "name": cloud.name,
-            "total": n,
+            "total": cloud.whole.as_ref().map_or(n, |w| w.points),
             "positions": floats(&pick(&cloud.positions, 3)),
             "predicted": labels(&cloud.predicted),
             "truth": labels(&cloud.truth),
@@ -246,5 +318,49 @@ mod tests {
         assert_eq!(json["counts"][0][0], n.div_ceil(2) as u64);
         let html = page.html();
         assert!(!html.contains("a </script> title") && html.contains("a &lt;/script&gt; title"));
+    }
+
+    fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("pccn-viewer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_file_read_in_chunks_keeps_the_shown_rows_and_counts_every_class() {
+        let n = MAX_SHOWN_POINTS * 2 + 7;
+        let text: String = std::iter::once("x y z class label\n".to_string())
+            .chain((0..n).map(|i| format!("{i} {} 0.5 {} {}\n", i % 10, i % 3, i % 2)))
+            .collect();
+        let path = temp_file("chunks.txt", &text);
+        let chunks = PointChunks::open(&path, &crate::io::ReadOptions::default()).unwrap();
+        let streamed = ViewerCloud::from_chunks("chunks.txt", &chunks).unwrap();
+        let whole = ViewerCloud::from_table("chunks.txt", &crate::io::read_point_file(&path, &Default::default()).unwrap()).unwrap();
+        let page = |cloud: &ViewerCloud| ViewerPage {
+            title: "t".into(),
+            class_names: vec!["a".into(), "b".into(), "c".into()],
+            colours: vec![[255, 0, 0]; 3],
+            clouds: vec![cloud.clone()],
+        };
+        let (streamed_json, whole_json) = (page(&streamed).cloud_json(&streamed), page(&whole).cloud_json(&whole));
+        // The same page: the same points drawn, the same totals and legend counts.
+        assert_eq!(streamed_json, whole_json);
+        assert_eq!(streamed_json["total"], n);
+        assert_eq!(streamed_json["counts"][2], serde_json::json!([(n - 2).div_ceil(3), 0]));
+        assert_eq!(streamed.positions.len() / 3, shown_rows(n).len());
+        assert_eq!(streamed.classes().max(), Some(2));
+    }
+
+    #[test]
+    fn a_bad_class_in_a_later_chunk_names_its_row_in_the_file() {
+        let mut text: String = (0..100_000).map(|i| format!("{i} 0 0 {}\n", i % 4)).collect();
+        text += "1 2 3 1.5\n";
+        let path = temp_file("bad_class.txt", &text);
+        let options = crate::io::ReadOptions { columns: Some(["x", "y", "z", "class"].map(String::from).to_vec()), format: None };
+        let chunks = PointChunks::open(&path, &options).unwrap();
+        let error = ViewerCloud::from_chunks("bad_class.txt", &chunks).unwrap_err().to_string();
+        assert!(error.contains("bad_class.txt") && error.contains("row 100000") && error.contains("1.5"), "{error}");
     }
 }

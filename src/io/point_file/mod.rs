@@ -143,11 +143,21 @@ impl PointTable {
     /// Names the file and the column when the column is missing, or when a value is a
     /// fraction, negative, NaN or beyond u32 (with the row of the first such value).
     pub fn labels(&self, name: &str) -> Result<Vec<u32>> {
+        self.labels_from(name, 0)
+    }
+
+    /// [`PointTable::labels`] for a chunk of a file whose first row is the file's row
+    /// `first_row` (errors name the file's row).
+    ///
+    /// # Errors
+    /// As [`PointTable::labels`].
+    pub fn labels_from(&self, name: &str, first_row: usize) -> Result<Vec<u32>> {
         let values = self.required(name)?;
         values
             .iter()
             .enumerate()
-            .map(|(row, &v)| {
+            .map(|(i, &v)| {
+                let row = first_row + i;
                 if v.is_finite() && v >= 0.0 && v.fract() == 0.0 && f64::from(v) <= f64::from(u32::MAX) {
                     Ok(v as u32)
                 } else {
