@@ -90,21 +90,31 @@ pub(super) fn into_table(path: &Path, format: PointFormat, origin: [f64; 3], raw
     into_table_with(path, format, origin, raw, None)
 }
 
+/// Which columns of `raw` are colours that come in no fixed range (floats, text), whose values
+/// decide their scaling. A second column of the same canonical name is not a colour (as
+/// `into_table` names it).
+fn free_colours(raw: &[RawColumn]) -> Vec<bool> {
+    let mut taken: Vec<String> = Vec::new();
+    raw.iter()
+        .map(|column| {
+            let (name, role) = canonical(&column.name);
+            let colour = role == Role::Colour && !taken.contains(&name);
+            taken.push(name);
+            colour && column.range == Range::Free
+        })
+        .collect()
+}
+
+/// True when some column of `raw` is a free-range colour: only then does a first pass need the
+/// colours' largest value ([`free_colour_max`]).
+pub(super) fn has_free_colour(raw: &[RawColumn]) -> bool {
+    free_colours(raw).contains(&true)
+}
+
 /// The largest value of the colour columns of `raw` that come in no fixed range (floats, text):
 /// what decides their scaling ([`colour_divisor`]).
 pub(super) fn free_colour_max(raw: &[RawColumn]) -> f32 {
-    let mut taken: Vec<String> = Vec::new();
-    let mut max = 0.0f32;
-    for column in raw {
-        let (name, role) = canonical(&column.name);
-        // A second column of the same canonical name is not a colour (as `into_table` names it).
-        let colour = role == Role::Colour && !taken.contains(&name);
-        taken.push(name);
-        if colour && column.range == Range::Free {
-            max = column.values.iter().copied().fold(max, f32::max);
-        }
-    }
-    max
+    raw.iter().zip(free_colours(raw)).filter(|(_, free)| *free).flat_map(|(c, _)| c.values.iter().copied()).fold(0.0, f32::max)
 }
 
 /// [`into_table`], with the divisor of free-range colour columns given (`Some`: a chunk of a

@@ -1,12 +1,13 @@
 //! `.npy` `[n, c]` point arrays read in chunks of rows: the header gives the rows' place and
-//! size, a first pass finds the colours' largest value (which decides their scaling, as in the
-//! whole read), and each chunk of the second pass holds the values of the file read whole.
+//! size, a first pass (only for an array with colours) finds the colours' largest value, which
+//! decides their scaling as in the whole read, and each chunk holds the values of the file read
+//! whole.
 
 use std::fs::File;
 use std::os::unix::fs::FileExt;
 use std::path::Path;
 
-use super::columns::{Range, RawColumn, colour_divisor, default_names, free_colour_max, into_table_with};
+use super::columns::{Range, RawColumn, colour_divisor, default_names, free_colour_max, has_free_colour, into_table_with};
 use super::{PointFormat, PointTable};
 use crate::error::{PccnError, Result};
 use crate::io::{NpyLayout, read_npy_layout};
@@ -42,13 +43,17 @@ pub(super) fn scan_npy(path: &Path, names: Option<&[String]>) -> Result<NpyScan>
         Some(names) => names.to_vec(),
         None => default_names(path, width)?,
     };
+    let template: Vec<RawColumn> = names.iter().map(|name| RawColumn::new(name.clone(), Range::Free)).collect();
     let mut scan = NpyScan { layout, names, points, colour_divisor: 1.0 };
-    let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
-    let mut max = 0.0f32;
-    for first in (0..points).step_by(CHUNK_ROWS) {
-        max = max.max(free_colour_max(&scan.decode(&file, path, first)?));
+    // Only colours need the whole file's values: without them the rows are not read here.
+    if has_free_colour(&template) {
+        let file = File::open(path).map_err(|e| PccnError::io(path, e))?;
+        let mut max = 0.0f32;
+        for first in (0..points).step_by(CHUNK_ROWS) {
+            max = max.max(free_colour_max(&scan.decode(&file, path, first)?));
+        }
+        scan.colour_divisor = colour_divisor(max);
     }
-    scan.colour_divisor = colour_divisor(max);
     Ok(scan)
 }
 

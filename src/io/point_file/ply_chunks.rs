@@ -9,7 +9,7 @@ use std::io::{BufReader, Seek};
 use std::os::unix::fs::FileExt;
 use std::path::Path;
 
-use super::columns::{RawColumn, colour_divisor, coordinate_shift, free_colour_max, into_table_with};
+use super::columns::{RawColumn, colour_divisor, coordinate_shift, free_colour_max, has_free_colour, into_table_with};
 use super::ply_header::{Element, Encoding, Header, Property, read_header};
 use super::ply_reader::{for_each_ascii_vertex, vertex_columns};
 use super::{PointFormat, PointTable};
@@ -75,17 +75,20 @@ pub(super) fn scan_ply(path: &Path) -> Result<Option<PlyScan>> {
     let body = Body::Binary { start, size, big_endian };
     let mut scan = PlyScan { body, points, vertex, shifts: vec![], free_colour_divisor: 1.0 };
     // The first vertex fixes the shifts (as the whole read's first value does); the colours'
-    // largest value, their scaling.
+    // largest value, their scaling: only float colours need that pass over the records.
     let file = reader.into_inner();
-    if points > 0 {
-        scan.shifts = scan.decode(&file, path, 0..1, None)?.iter().map(|c| c.shift).collect();
+    if points == 0 {
+        return Ok(Some(scan));
     }
-    let mut max = 0.0f32;
-    for begin in (0..points).step_by(CHUNK_RECORDS) {
-        let shifts = scan.shifts.clone();
-        max = max.max(free_colour_max(&scan.decode(&file, path, begin..(begin + CHUNK_RECORDS).min(points), Some(&shifts))?));
+    let first = scan.decode(&file, path, 0..1, None)?;
+    scan.shifts = first.iter().map(|c| c.shift).collect();
+    if has_free_colour(&first) {
+        let mut max = 0.0f32;
+        for begin in (0..points).step_by(CHUNK_RECORDS) {
+            max = max.max(free_colour_max(&scan.decode(&file, path, begin..(begin + CHUNK_RECORDS).min(points), Some(&scan.shifts))?));
+        }
+        scan.free_colour_divisor = colour_divisor(max);
     }
-    scan.free_colour_divisor = colour_divisor(max);
     Ok(Some(scan))
 }
 
